@@ -21,6 +21,15 @@ compression noise between the two files); specks are opened away. The whole fram
 fewer than ``min_area`` pixels changed; an object holds when fewer than :data:`OBJECT_CHANGED`
 of the pixels around it (its blob grown by :data:`OBJECT_GROW` px) changed. Each test reads
 only the two frames, so a chunk of a shot finds the same holds as the whole shot.
+
+Under a moving camera (a character on twos over a camera move on ones) the whole frame changes
+every frame, so the previous frame is first brought to the frame's view by the camera's
+homography between them (``camera(a, b)``: frame a's pixels to frame b's, the
+``core.camera`` convention) and the objects are compared there; a blob's region is carried
+along by the camera to the frame it is tested in. The whole frame never holds while the camera
+moves (each frame has its own view). An object held under a moving camera is timed as it moves
+in the world: its own displacement to the next (previous) pose, the camera taken out, over the
+pose interval, plus the camera's motion over one frame (the camera runs on ones).
 """
 
 from __future__ import annotations
@@ -44,14 +53,36 @@ OBJECT_CHANGED = 12
 #: the object's region for its hold test: its blob grown by this many pixels
 OBJECT_GROW = 3
 
+#: a camera whose frame corners move less than this (pixels) between two frames is still for
+#: the whole-frame hold test
+CAMERA_STILL = 0.5
+
 CADENCE_NAMES = {1: "on ones", 2: "on twos", 3: "on threes", 4: "on fours"}
 
+#: camera(a, b): the 3x3 homography from frame a's pixels to frame b's (None: locked off)
+Camera = Callable[[int, int], Optional[np.ndarray]]
 
-def changed_map(gray_a: np.ndarray, gray_b: np.ndarray) -> np.ndarray:
-    """(H, W) bool: where two frames' display grays (0..1 float32) differ beyond the noise."""
+
+def changed_map(gray_a: np.ndarray, gray_b: np.ndarray,
+                b_to_a: Optional[np.ndarray] = None) -> np.ndarray:
+    """(H, W) bool, in frame b's pixels: where two frames' display grays (0..1 float32) differ
+    beyond the noise. b_to_a: the camera from b's pixels to a's (a 3x3 homography): a is
+    brought to b's view first (smoothed, then bicubic), and what a does not show is unchanged."""
     a = cv2.GaussianBlur(np.asarray(gray_a, np.float32), (0, 0), HOLD_BLUR)
     b = cv2.GaussianBlur(np.asarray(gray_b, np.float32), (0, 0), HOLD_BLUR)
+    h, w = b.shape
+    valid = None
+    if b_to_a is not None:
+        g = np.asarray(b_to_a, np.float64)
+        a = cv2.warpPerspective(a, g, (w, h), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
+                                borderMode=cv2.BORDER_REPLICATE)
+        inside = cv2.warpPerspective(np.ones((h, w), np.uint8), g, (w, h),
+                                     flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        valid = cv2.erode(inside, np.ones((5, 5), np.uint8)).astype(bool)
     d = cv2.absdiff(a, b)
+    if valid is not None:
+        d[~valid] = 0.0
     sub = d[::4, ::4]
     sigma = 1.4826 * float(np.median(np.abs(sub - np.median(sub))))
     ch = (d > max(HOLD_ABS, HOLD_NOISE * sigma)).astype(np.uint8)
@@ -86,15 +117,65 @@ class FrameCadence:
                             tuple(int(v) for v in a[5:]), (float(a[3]), float(a[4])))
 
 
+Region = Tuple[Tuple[slice, slice], np.ndarray]
+
+
+def _map_point(g: np.ndarray, x, y):
+    """Where the homography g (3x3) takes the point(s) (x, y) (floats or arrays, pixels)."""
+    d = g[2, 0] * x + g[2, 1] * y + g[2, 2]
+    return (g[0, 0] * x + g[0, 1] * y + g[0, 2]) / d, (g[1, 0] * x + g[1, 1] * y + g[1, 2]) / d
+
+
+def shift_region(region: Region, g: np.ndarray, shape: Tuple[int, int]) -> Region:
+    """A region (box slices, mask in the box) of one frame carried to another by the camera
+    ``g`` (3x3, this frame's pixels to the other's): shifted by the whole pixels its box centre
+    moves, cut to the frame (shape: (H, W))."""
+    (ys, xs), sel = region
+    cx, cy = 0.5 * (xs.start + xs.stop - 1), 0.5 * (ys.start + ys.stop - 1)
+    tx, ty = _map_point(np.asarray(g, np.float64), cx, cy)
+    dx, dy = int(round(tx - cx)), int(round(ty - cy))
+    h, w = shape
+    y0, y1, x0, x1 = ys.start + dy, ys.stop + dy, xs.start + dx, xs.stop + dx
+    cy0, cy1, cx0, cx1 = max(y0, 0), min(y1, h), max(x0, 0), min(x1, w)
+    if cy0 >= cy1 or cx0 >= cx1:
+        return (slice(0, 0), slice(0, 0)), np.zeros((0, 0), bool)
+    return (slice(cy0, cy1), slice(cx0, cx1)), sel[cy0 - y0:cy1 - y0, cx0 - x0:cx1 - x0]
+
+
 class HoldFinder:
     """Memoised hold tests over a shot of ``n`` frames. gray(j): the (H, W) display gray of
-    frame j (0..1 float32); min_area: the whole frame holds below this many changed pixels."""
+    frame j (0..1 float32); min_area: the whole frame holds below this many changed pixels;
+    camera(a, b): the camera from frame a's pixels to frame b's (None, or returning None:
+    locked off)."""
 
-    def __init__(self, n: int, gray: Callable[[int], np.ndarray], min_area: int) -> None:
+    def __init__(self, n: int, gray: Callable[[int], np.ndarray], min_area: int,
+                 camera: Optional[Camera] = None) -> None:
         self.n = int(n)
         self.gray = gray
         self.min_area = int(min_area)
+        self.camera = camera
         self._changed: Dict[int, np.ndarray] = {}
+        self._cam: Dict[Tuple[int, int], Optional[np.ndarray]] = {}
+
+    def relative(self, a: int, b: int) -> Optional[np.ndarray]:
+        """The camera from frame a's pixels to frame b's, or None (locked off, or a == b)."""
+        if self.camera is None or a == b:
+            return None
+        if (a, b) not in self._cam:
+            if len(self._cam) > 64:
+                self._cam.clear()
+            g = self.camera(a, b)
+            self._cam[(a, b)] = None if g is None else np.asarray(g, np.float64) / g[2][2]
+        return self._cam[(a, b)]
+
+    def camera_moves(self, j: int) -> bool:
+        """Whether the camera moved between frames j-1 and j (a frame corner by CAMERA_STILL px)."""
+        from .camera import corner_shift
+        g = self.relative(j, j - 1)
+        if g is None:
+            return False
+        h, w = self.gray(j).shape[:2]
+        return corner_shift(g, w, h) >= CAMERA_STILL
 
     def changed(self, j: int) -> np.ndarray:
         """Changed pixels between frames j-1 and j (1 <= j < n)."""
@@ -102,28 +183,36 @@ class HoldFinder:
             if len(self._changed) > 4 * MAX_HOLD + 8:  # keep the memo small: far frames go
                 for k in sorted(self._changed, key=lambda k: abs(k - j))[2 * MAX_HOLD + 4:]:
                     del self._changed[k]
-            self._changed[j] = changed_map(self.gray(j - 1), self.gray(j))
+            self._changed[j] = changed_map(self.gray(j - 1), self.gray(j),
+                                           self.relative(j, j - 1))
         return self._changed[j]
 
-    def held(self, j: int, region: Optional[Tuple[Tuple[slice, slice], np.ndarray]] = None) -> bool:
-        """Whether frame j repeats frame j-1: the whole frame, or on ``region`` ((box slices,
-        bool mask inside the box)) only. Frame 0 holds nothing."""
+    def held(self, j: int, region: Optional[Region] = None, origin: Optional[int] = None) -> bool:
+        """Whether frame j repeats frame j-1: the whole frame (never while the camera moves), or
+        on ``region`` ((box slices, bool mask inside the box) in frame ``origin``'s pixels,
+        default j; carried to frame j by the camera) only. Frame 0 holds nothing."""
         if not 1 <= j < self.n:
+            return False
+        if region is None and self.camera_moves(j):
             return False
         ch = self.changed(j)
         if region is None:
             return int(np.count_nonzero(ch)) < self.min_area
+        g = self.relative(origin, j) if origin is not None else None
+        if g is not None:
+            region = shift_region(region, g, ch.shape)
         box, sel = region
         return int(np.count_nonzero(ch[box][sel])) < OBJECT_CHANGED
 
-    def run(self, j: int, region=None) -> Tuple[int, int]:
-        """(start, end) inclusive of the run through frame j (whole frame or ``region``),
-        looking at most MAX_HOLD + 1 frames each way (a longer run is a still)."""
+    def run(self, j: int, region: Optional[Region] = None) -> Tuple[int, int]:
+        """(start, end) inclusive of the run through frame j (whole frame or ``region``, in
+        frame j's pixels), looking at most MAX_HOLD + 1 frames each way (a longer run is a
+        still)."""
         s = j
-        while s > 0 and j - s <= MAX_HOLD and self.held(s, region):
+        while s > 0 and j - s <= MAX_HOLD and self.held(s, region, j):
             s -= 1
         e = j
-        while e + 1 < self.n and e - j <= MAX_HOLD and self.held(e + 1, region):
+        while e + 1 < self.n and e - j <= MAX_HOLD and self.held(e + 1, region, j):
             e += 1
         return s, e
 
@@ -192,7 +281,7 @@ def previous_interval(target: int, landing_labels: np.ndarray, finder: HoldFinde
         return default
     region = blob_region(labels_t, best, blob.bbox)
     s = target
-    while s > 0 and target - s <= MAX_HOLD and finder.held(s, region):
+    while s > 0 and target - s <= MAX_HOLD and finder.held(s, region, target):
         s -= 1
     length = target - s + 1
     return float(length) if length <= MAX_HOLD else 1.0
@@ -235,6 +324,36 @@ def _moves(blob, labels: np.ndarray, f: Optional[np.ndarray], b: Optional[np.nda
             if float(np.median(np.hypot(v[:, 0], v[:, 1]))) >= STILL_SPEED:
                 return True
     return False
+
+
+def pose_velocity(disp: np.ndarray, dmap: np.ndarray, tmap: np.ndarray, mask: np.ndarray,
+                  i: int, step: int, finder: HoldFinder) -> np.ndarray:
+    """(H, W, 2) float32 velocity (pixels per frame) of frame i's moving pixels from their
+    displacement ``disp`` to their target frames ``tmap`` (per pixel) over their pose interval
+    ``dmap`` (frames). Locked off: ``disp / dmap``. Under a moving camera (``finder.camera``)
+    the pose's own displacement (the camera from i to the target taken out) over the interval,
+    plus the camera's motion from i to i + step (one frame: the camera runs on ones)."""
+    vel = disp / dmap[..., None]
+    if finder.camera is None:
+        return vel
+    from .camera import object_field
+    one = finder.relative(i, i + step)
+    for t in set(int(v) for v in np.unique(tmap[mask])) - {-1}:
+        g = finder.relative(i, t)
+        if g is None:
+            continue
+        sel = mask & (tmap == t)
+        own = object_field(disp, sel, g)
+        ys, xs = np.nonzero(sel)
+        x, y = xs.astype(np.float64), ys.astype(np.float64)
+        if one is not None:
+            cx, cy = _map_point(one, x, y)
+        else:  # the shot's end: the camera's mean motion towards the target
+            cx, cy = _map_point(g, x, y)
+            cx, cy = x + (cx - x) / abs(t - i), y + (cy - y) / abs(t - i)
+        vel[ys, xs, 0] = own[ys, xs, 0] / dmap[ys, xs] + (cx - x)
+        vel[ys, xs, 1] = own[ys, xs, 1] / dmap[ys, xs] + (cy - y)
+    return vel
 
 
 def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> PoseMotion:
@@ -306,7 +425,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
         if not pms:
             vel[name] = None
             continue
-        field_v = disp / dmap[..., None]
+        field_v = pose_velocity(disp, dmap, tmap, mask, i, 1 if name == "fwd" else -1, finder)
         blobs, unexplained = [], []
         for t, pm in pms.items():
             for m in pm.blobs:
@@ -346,14 +465,16 @@ class pose_frame_motion:
     at the pose rate (:func:`pose_motion`, plus the frame-edge extents). A frame that holds the
     whole previous frame takes the motion worked out at its run's first frame, so every frame
     of a hold gets the same motion whichever frames are analysed (a chunk of the shot).
-    get / pair: as for :func:`pose_motion`; min_area: ``EstimateSettings.min_blob_area``.
+    get / pair: as for :func:`pose_motion`; min_area: ``EstimateSettings.min_blob_area``;
+    camera(a, b): the camera between two frames of the shot (:class:`HoldFinder`).
     The analysis of frame i may read frames up to ``2 * MAX_HOLD + 2`` either side (the
     previous pose's run); :meth:`keep` says which frames are worth keeping in memory."""
 
-    def __init__(self, n: int, get: Callable, pair: Callable, min_area: int) -> None:
+    def __init__(self, n: int, get: Callable, pair: Callable, min_area: int,
+                 camera: Optional[Camera] = None) -> None:
         self.get = get
         self.pair = pair
-        self.finder = HoldFinder(n, lambda j: get(j)[2].gray, min_area)
+        self.finder = HoldFinder(n, lambda j: get(j)[2].gray, min_area, camera)
         self._memo: Dict[int, object] = {}
 
     def keep(self, i: int) -> Tuple[int, int]:
@@ -426,5 +547,7 @@ def report(cache, numbers: Sequence[int], indices: Sequence[int],
     return describe(cads, fps, numbers)
 
 
-__all__ = ("MAX_HOLD", "PoseMotion", "pose_motion", "pose_frame_motion", "changed_map", "FrameCadence", "HoldFinder", "PosePlan", "plan_frame",
-           "previous_interval", "blob_region", "run_length", "describe", "report")
+__all__ = ("MAX_HOLD", "PoseMotion", "pose_motion", "pose_velocity", "pose_frame_motion",
+           "changed_map", "FrameCadence", "HoldFinder", "PosePlan", "plan_frame",
+           "previous_interval", "blob_region", "shift_region", "run_length", "describe",
+           "report")

@@ -171,6 +171,10 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
 
     poses: Dict[int, object] = {}   # with holds: each shot's, on its own frames
 
+    def shot_camera(shot, k: int, j: int) -> np.ndarray:
+        """The camera from the shot's frame k's pixels to its frame j's (shot-relative)."""
+        return np.linalg.inv(shot.to_canvas[j]) @ shot.to_canvas[k]
+
     def shot_poses(i: int) -> Tuple[object, int]:
         """(the hold analysis of frame i's shot, the shot's first frame)."""
         from .cadence import pose_frame_motion
@@ -179,7 +183,9 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         if a not in poses:
             poses.clear()
             poses[a] = pose_frame_motion(len(shot), lambda j: get(a + j),
-                                         lambda k, j: pair(a + k, a + j), int(est.min_blob_area))
+                                         lambda k, j: pair(a + k, a + j), int(est.min_blob_area),
+                                         None if shot.static else
+                                         lambda k, j: shot_camera(shot, k, j))
         return poses[a], a
 
     for done, i in enumerate(todo, 1):
