@@ -11,7 +11,7 @@ backward fields estimate_motion(i, i-1).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import List, Optional
+from typing import List, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -20,7 +20,7 @@ from .errors import LocusError
 from .flow import refine_field, to_gray8
 from .segment import Blob, display_gray, find_blobs
 from .settings import EstimateSettings
-from .track import blob_field, track_blobs, tracked_blobs
+from .track import BlobMotion, blob_field, track_blobs, tracked_blobs
 
 #: the blob field is extended this many pixels beyond each blob, so that the flow composition
 #: V(x + r) can sample it just outside the mask (the field is still zeroed outside mask_a);
@@ -187,6 +187,61 @@ def _reverse_fill(init: np.ndarray, box: tuple, grown: np.ndarray, unmatched: li
     return covered
 
 
+def _coarse_motions(labels: List[int], labels_a: np.ndarray, blobs_a: List[Blob],
+                    mask_b: np.ndarray) -> List[BlobMotion]:
+    """Translation-only motions of the blobs ``labels`` that no rigid motion explains: where
+    their silhouettes went (:func:`core.coarse.silhouette_shift`, at least MIN_OVERLAP), the
+    start of their flow. Full-frame coordinates; blobs not found in b are left out."""
+    from .coarse import MIN_OVERLAP, silhouette_shift
+    out = []
+    for blob in blobs_a:
+        if blob.label not in labels:
+            continue
+        s = silhouette_shift(labels_a, blob, mask_b)
+        if s is not None and s.score >= MIN_OVERLAP:
+            out.append(BlobMotion(blob.label, 0.0, s.translation, blob.centroid, s.score, True))
+    return out
+
+
+def _extend(grown: np.ndarray, moves: List[BlobMotion], blobs: List[Blob],
+            mask_b: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """Labels (box coordinates) grown further where b's mask, taken back to a by a blob's
+    motion, lies outside the grown blobs (a limb that moved further than the body's motion
+    says), and that moved-back mask. moves: motions in box coordinates; blobs: a's blobs (their
+    boxes bound where b's mask counts for each); mask_b: b's mask in the box. Where a pixel of
+    frame a lands in b under ``T(x) = R (x - c) + c + t`` inside b's mask, T's blob may reach it
+    (grown by GROW); pixels already labelled keep their label."""
+    bh, bw = grown.shape
+    ext = grown.copy()
+    back_all = np.zeros((bh, bw), bool)
+    src = np.ascontiguousarray(mask_b, np.uint8)
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * GROW + 1, 2 * GROW + 1))
+    boxes = {b.label: b.bbox for b in blobs}
+    for m in moves:
+        if m.label not in boxes:
+            continue
+        c, s = np.cos(m.angle), np.sin(m.angle)
+        cx, cy = m.centroid
+        tx, ty = m.translation
+        # back(x) = mask_b(T(x)), T(x) = R x + (c + t - R c)
+        mat = np.float32([[c, -s, cx + tx - (c * cx - s * cy)],
+                          [s, c, cy + ty - (s * cx + c * cy)]])
+        back = cv2.warpAffine(src, mat, (bw, bh), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0
+        # only b's mask around the blob's own box counts (not other objects')
+        x, y, w, h = boxes[m.label]
+        win = np.zeros((bh, bw), bool)
+        win[max(y - 2 * GROW, 0):max(y + h + 2 * GROW, 0),
+            max(x - 2 * GROW, 0):max(x + w + 2 * GROW, 0)] = True
+        back &= win
+        if not back.any():
+            continue
+        near = cv2.dilate(back.astype(np.uint8), k).astype(bool) & (ext == 0)
+        ext[near] = m.label
+        back_all |= back
+    return ext, back_all
+
+
 def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
                     mask_b: np.ndarray, settings: EstimateSettings, *,
                     prep_a: Optional[FrameData] = None,
@@ -258,14 +313,34 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
                                 FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b))
         unexplained = [lab for lab in unmatched if lab not in covered]
     else:
-        unexplained = unmatched
-    explained = not unexplained
+        covered, unexplained = [], unmatched
+    # what no rigid motion explains starts the flow from where its silhouette went; every
+    # blob's flow may reach where b's mask lands when taken back by the blob's motion
+    coarse = (_coarse_motions(unexplained, labels_a, blobs_a, mask_b)
+              if unexplained and blobs_b and settings.flow != "none" else [])
+    started = {m.label for m in coarse}
+    explained = all(lab in started for lab in unexplained)
     if len(tracked) < len(blobs_a):
         explained = False
+    back = None
+    if settings.flow != "none" and motions:
+        moves = [m for m in local if m.matched] + [
+            replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in coarse]
+        boxed = [replace(b, bbox=(b.bbox[0] - x0, b.bbox[1] - y0) + tuple(b.bbox[2:]))
+                 for b in blobs_a]
+        ext, back = _extend(grown, moves, boxed, mask_b[box])
+        sub = init[box]
+        wider = ext != grown
+        sub[wider] = blob_field(np.where(wider, ext, 0), moves)[wider]
+        for m in coarse:
+            fill = (ext == m.label) & ~sub.any(axis=-1)
+            sub[fill] = m.translation
     if settings.flow != "none":
         if motions and explained:
-            roi = _roi(mask_a, ROI_MARGIN, blobs_a)
-            hold = _hold(mask_a, box, hold_ring)
+            near = mask_a.copy()
+            near[box] |= back
+            roi = _roi(near, ROI_MARGIN)
+            hold = _hold(near, box, hold_ring)
         else:
             roi = (x0, y0, bw, bh)
             hold = None
