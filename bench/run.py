@@ -75,6 +75,8 @@ RENDERED = BASE_SCENES + ["hue", "rolling", "rotor", "overlap", "figure", "dark"
 ALL_SCENES = RENDERED + D.NAMES
 #: the flow-method sweep and the 12 -> 24 fps retiming run on these only (time)
 SWEEP_SCENES = [n for n in BASE_SCENES if n != "static"]
+#: the retiming sweep: every rendered motion scene (the derived ones repeat rendered frames)
+RETIME_SCENES = [n for n in RENDERED if n != "static"]
 #: what each scene tests (printed under the targets; see docs/benchmark.md)
 SCENE_NOTES = {
     "translate": "a checkered card translating ~32 px/frame",
@@ -471,7 +473,8 @@ def retime_sweep(scenes: List[SceneData], cache_root: Path, log=print) -> Dict:
     """Retiming on twos: every other sharp frame (1, 3, 5, 7, 9) is the input at 12 fps; the
     shot is rendered at 24 fps (core.retime) and the in-between outputs (frames 2, 4, 6, 8) are
     scored against the Cycles truth of those frames, beside the previous input frame repeated
-    (what shooting on twos shows) and a linear-light cross-fade of the two input frames."""
+    (what shooting on twos shows), a linear-light cross-fade of the two input frames and the
+    nearer pose's rendition alone (``retime_frame(..., two_sided=False)``)."""
     from core.frames_io import open_sequence
     from core.pipeline import analyze
     from core.retime import output_times, retime_frame
@@ -483,7 +486,8 @@ def retime_sweep(scenes: List[SceneData], cache_root: Path, log=print) -> Dict:
         res: Dict = {}
         for sub, s in SHUTTERS.items():
             rnd = RenderSettings(shutter=s / FPS, fps=FPS / 2.0)
-            per = {k: {"mse_r": [], "mse": []} for k in ("locus", "repeat", "crossfade")}
+            per = {k: {"mse_r": [], "mse": []} for k in ("locus", "locus_near", "repeat",
+                                                          "crossfade")}
             secs, n_out = 0.0, 0
             for k, t in enumerate(output_times(len(seq), FPS / 2.0, FPS)):
                 if k % 2 == 0:
@@ -495,7 +499,9 @@ def retime_sweep(scenes: List[SceneData], cache_root: Path, log=print) -> Dict:
                 img = retime_frame(seq, cache, t, rnd)
                 secs += time.perf_counter() - t0
                 n_out += 1
-                outs = {"locus": _enc(img), "repeat": sd.sharp_srgb[2 * i],
+                outs = {"locus": _enc(img),
+                        "locus_near": _enc(retime_frame(seq, cache, t, rnd, two_sided=False)),
+                        "repeat": sd.sharp_srgb[2 * i],
                         "crossfade": _enc(0.5 * (sd.sharp[2 * i] + sd.sharp[2 * i + 2]))}
                 for key, o in outs.items():
                     per[key]["mse"].append(_mse(o, truth))
@@ -506,8 +512,8 @@ def retime_sweep(scenes: List[SceneData], cache_root: Path, log=print) -> Dict:
                                           "region_psnr": _pooled_psnr([x for x in v["mse_r"] if x == x])}
                                     for key, v in per.items()}}
             m = res[sub]["methods"]
-            log(f"  retime {sd.name} s={s}: locus region {m['locus']['region_psnr']:.2f} dB | "
-                f"repeat {m['repeat']['region_psnr']:.2f}, crossfade {m['crossfade']['region_psnr']:.2f}")
+            log(f"  retime {sd.name} s={s}: locus region {m['locus']['region_psnr']:.2f} dB "
+                f"(nearer pose alone {m['locus_near']['region_psnr']:.2f}) | repeat {m['repeat']['region_psnr']:.2f}, crossfade {m['crossfade']['region_psnr']:.2f}")
         out[sd.name] = res
     return out
 
@@ -677,13 +683,17 @@ def write_report(results: Dict, path: Path, command: str, before: Optional[Dict]
                  "shutter given in 24-fps frames; scored on the in-between outputs (frames 2, 4, 6, 8) "
                  "against Cycles' motion-blurred renders of those frames. *repeat* = the previous "
                  "input frame shown again (what shooting on twos gives); *cross-fade* = the two "
-                 "input frames mixed 50/50 in linear light.\n")
-        L.append("| scene | shutter | Locus region PSNR | repeat | cross-fade | Locus − cross-fade | Locus whole-frame PSNR | Locus s/frame |")
-        L.append("|---|---|---|---|---|---|---|---|")
+                 "input frames mixed 50/50 in linear light; *nearer pose alone* = Locus's "
+                 "rendition from the nearer pose only (the farther pose's joins where the two "
+                 "agree).\n")
+        L.append("| scene | shutter | Locus region PSNR | nearer pose alone | repeat | cross-fade | Locus − cross-fade | Locus whole-frame PSNR | Locus s/frame |")
+        L.append("|---|---|---|---|---|---|---|---|---|")
         for name, res in rt.items():
             for sub, r in res.items():
                 m = r["methods"]
+                near = m.get("locus_near", {}).get("region_psnr")
                 L.append(f"| {name} | {_f(r['shutter_frames'], 1)} | {_f(m['locus']['region_psnr'])} | "
+                         f"{_f(near)} | "
                          f"{_f(m['repeat']['region_psnr'])} | {_f(m['crossfade']['region_psnr'])} | "
                          f"{_d(m['locus']['region_psnr'], m['crossfade']['region_psnr'])} | "
                          f"{_f(m['locus']['psnr'])} | {_f(r['locus_sec_per_frame'], 3)} |")
@@ -919,9 +929,10 @@ def main(argv: Optional[List[str]] = None) -> int:
         if not args.no_flows and sweep:
             print("bench: flow methods", flush=True)
             results["flows"] = flow_sweep(sweep, tmp)
-        if not args.no_retime and sweep:
+        retimed = [s for s in scenes if s.name in RETIME_SCENES]
+        if not args.no_retime and retimed:
             print("bench: retiming on twos (12 -> 24 fps)", flush=True)
-            results["retime"] = retime_sweep(sweep, tmp)
+            results["retime"] = retime_sweep(retimed, tmp)
         clips = [c for c in args.clips.split(",") if c] if args.clips else None
         if not args.no_footage:
             from bench import footage, footage_run

@@ -2,6 +2,7 @@
 against an analytic reference, on-frame outputs equal to the plain blur, the command line."""
 
 import subprocess
+from dataclasses import replace
 import sys
 from pathlib import Path
 
@@ -213,3 +214,78 @@ def test_in_between_of_a_stretching_object_is_not_see_through(tmp_path):
         cov = ((out - plate) / (0.8 - plate))[40:56].mean(axis=2)
         partial = (cov > 0.15) & (cov < 0.85)
         assert np.median(partial.sum(axis=1)) <= 12, (t, partial.sum(axis=1))
+
+
+def _grainy_square_shot(tmp_path, sigma):
+    """A 40 px square translating 32 px/frame, 5 frames with gaussian grain of ``sigma``
+    (linear) on every frame, its clean plate given."""
+    s = translating_square(n=5, width=W, height=H, side=SIDE, start=START, velocity=V)
+    rng = np.random.default_rng(3)
+    frames = [np.clip(f + rng.normal(0.0, sigma, f.shape), 0, 1).astype(np.float32)
+              for f in s.frames]
+    write_frames(tmp_path / "shot", frames, dtype="uint16")
+    write_frames(tmp_path / "p", [s.plate], dtype="uint16", prefix="plate")
+    seq = open_sequence(tmp_path / "shot")
+    cache = analyze(seq, EstimateSettings(plate=str(tmp_path / "p" / "plate0001.png")),
+                    tmp_path / "cache")
+    return seq, cache, s
+
+
+def test_in_between_takes_both_poses_where_they_agree(tmp_path):
+    """Half-way between two frames of a grainy translating square, both frames' renditions put
+    the square at the same place: inside it their mean has the grain of each halved (up to
+    +3 dB against the clean analytic in-between), and no second square appears."""
+    seq, cache, s = _grainy_square_shot(tmp_path, 0.03)
+    rnd = RenderSettings(shutter=1 / 24, fps=12, shadows=False)
+    plate = s.plate
+    mid = rigid_sequence(W, H, [(START[0] + 1.5 * V[0], START[1])], [0.0],
+                         (SIDE / 2.0, SIDE / 2.0), seed=0)
+    a = mid.masks[0].astype(np.float32)
+    ref = S.horizontal_box_reference(mid.frames[0] * a[..., None], a, plate, V[0],
+                                     rnd.shutter_frames)
+    region = np.zeros((H, W), bool)
+    region[48:80, 76:100] = True                  # inside the square at t = 1.5
+    both = retime_frame(seq, cache, 1.5, rnd)
+    near = retime_frame(seq, cache, 1.5, rnd, two_sided=False)
+    p_both, p_near = S.psnr(both[region], ref[region]), S.psnr(near[region], ref[region])
+    assert p_both > p_near + 1.5, (p_both, p_near)
+    # one square, where it is at t = 1.5 (the grain makes specks, not a second square)
+    cols = np.abs(both[50:78] - plate[50:78]).max(axis=2).mean(axis=0) > 0.1
+    xs = np.nonzero(cols)[0]
+    assert xs.size and xs.min() >= 56 and xs.max() < 120 and cols[xs.min():xs.max() + 1].all()
+
+
+def test_in_between_where_the_poses_disagree_shows_the_nearer_alone(analysed):
+    """The farther pose's motion is wrong (it says the square came from 30 px nearer than it
+    did): its rendition puts the square 22 px from the nearer's. The in-between is the nearer
+    rendition alone there: one square, and no copy of it, not even a faint one, where only the
+    farther rendition has it (beyond the few pixels within which two renditions match)."""
+    seq, cache, _ = analysed
+    rnd = RenderSettings(shutter=1 / 48, fps=12, shadows=False)
+
+    def get(j):
+        m = cache.load(j)
+        if j == 2 and m.backward is not None:
+            b = m.backward.copy()
+            b[m.mask, 0] += 30.0               # -32 px per frame becomes -2
+            m = replace(m, backward=b)
+        return seq.read(j), m
+    plate = cache.load_plate()
+    t = 1.25                                       # nearer: frame 1 (weight 0.75), frame 2 0.25
+    out = retime_frame(seq, cache, t, rnd, get=get)
+    near = retime_frame(seq, cache, t, rnd, get=get, two_sided=False)
+    far_only = retime_frame(seq, cache, t, rnd, get=lambda j: get(2) if j == 1 else get(j),
+                            two_sided=False)
+    rows = slice(50, 78)
+    assert len(_single_run_columns(out, plate, rows)) == 1
+    # where the farther rendition's square sticks out beyond the matching distance of anything
+    # the nearer shows, the in-between is the nearer's
+    import cv2
+    from core.retime import AGREE_SHIFT
+    k = 2 * (AGREE_SHIFT + 2) + 1
+    shown = cv2.dilate((np.abs(near - plate).max(axis=2) > 0.002).astype(np.uint8),
+                       np.ones((k, k), np.uint8)) > 0
+    ghost = (np.abs(far_only - plate).max(axis=2) > 0.05) & ~shown
+    ghost[:44] = ghost[84:] = False
+    assert ghost.sum() > 100, ghost.sum()
+    assert np.abs(out[ghost] - near[ghost]).max() < 0.005
