@@ -359,8 +359,9 @@ def pose_velocity(disp: np.ndarray, dmap: np.ndarray, tmap: np.ndarray, mask: np
 def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> PoseMotion:
     """Frame i's motion between distinct poses.
 
-    get(j) -> (rgb, mask, core.motion.FrameData) of frame j; pair(i, j) ->
-    core.motion.PairMotion from frame i to frame j (the estimator). Each blob of frame i is
+    get(j) -> (rgb, mask, core.motion.FrameData) of frame j; pair(i, j[, priors]) ->
+    core.motion.PairMotion from frame i to frame j (the estimator; priors: per label of i, the
+    predicted motion, :mod:`core.coherence`). Each blob of frame i is
     timed by its own run (:func:`plan_frame`): its field comes from the pair towards the frame
     after its run (forward) and before it (backward), divided by the pose intervals; a blob
     that only one side explains keeps its velocity (``core.motion.mirror_unexplained``, here
@@ -380,7 +381,10 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
     plan = plan_frame(i, labels, prep.blobs, finder)
     nlab = int(labels.max()) + 1
     sides = {}
-    for name, targets, default in (("fwd", plan.fwd, i + 1), ("bwd", plan.bwd, i - 1)):
+    # backward first: each blob's forward match is chosen with the motion its backward one
+    # predicts (constant velocity from pose to pose, core.coherence)
+    priors: Dict[int, object] = {}
+    for name, targets, default in (("bwd", plan.bwd, i - 1), ("fwd", plan.fwd, i + 1)):
         tlut = np.full(nlab, default if 0 <= default < n else -1, np.int64)
         for lab, t in targets.items():
             tlut[lab] = -1 if t is None else t
@@ -388,11 +392,15 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
         disp = np.zeros(mask.shape + (2,), np.float32)
         pms: Dict[int, object] = {}
         for t in sorted(set(int(v) for v in np.unique(tmap[mask])) - {-1}):
-            pm = pair(i, t)
+            pm = pair(i, t, priors) if name == "fwd" and priors else pair(i, t)
             pms[t] = pm
             sel = (tmap == t) & mask
             disp[sel] = pm.field[sel]
         sides[name] = (tlut, tmap, disp, pms)
+        if name == "bwd":
+            from .coherence import opposite_prior
+            for t, pm in pms.items():
+                priors.update(opposite_prior([m for m in pm.blobs if tlut[m.label] == t]))
     # the previous pose's interval, from the blob of the backward target each object lands on
     _, _, bdisp, _ = sides["bwd"]
     for b in prep.blobs:

@@ -11,7 +11,7 @@ backward fields estimate_motion(i, i-1).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import List, Optional, Tuple
+from typing import List, Mapping, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -20,7 +20,7 @@ from .errors import LocusError
 from .flow import refine_field, to_gray8
 from .segment import Blob, display_gray, find_blobs
 from .settings import EstimateSettings
-from .track import BlobMotion, blob_field, track_blobs, tracked_blobs
+from .track import BlobMotion, Prior, blob_field, track_blobs, tracked_blobs
 
 #: the blob field is extended this many pixels beyond each blob, so that the flow composition
 #: V(x + r) can sample it just outside the mask (the field is still zeroed outside mask_a);
@@ -246,7 +246,8 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
                     mask_b: np.ndarray, settings: EstimateSettings, *,
                     prep_a: Optional[FrameData] = None,
                     prep_b: Optional[FrameData] = None,
-                    hold_ring: Optional[int] = HOLD_RING) -> PairMotion:
+                    hold_ring: Optional[int] = HOLD_RING,
+                    priors: Optional[Mapping[int, Prior]] = None) -> PairMotion:
     """Track the blobs of a into b (rotation + translation by NCC over the whole of b's moving
     image, off-screen positions included), build the per-pixel field V, warp, and refine it with
     the optical flow ``settings.flow``. frame_*: (H, W, 3|4) float32 linear RGB(A); mask_*: bool
@@ -264,7 +265,9 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     mask_b), so that a frame's gray and blobs are computed once for its forward and backward
     pairs (the frames and masks are then not re-read). hold_ring: when every blob is
     explained, the background beyond this many pixels of mask_a is held during the flow
-    correction (None: never; see :data:`HOLD_RING`).
+    correction (None: never; see :data:`HOLD_RING`). priors: per label of a, the motion the
+    neighbouring frames predict (:func:`core.coherence.opposite_prior`), for the tracker to prefer
+    between candidates of similar score.
     """
     settings.validate()
     mask_a = np.asarray(mask_a, bool)
@@ -295,7 +298,7 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
 
     gray_a, g8_a = side(frame_a, prep_a)
     gray_b, g8_b = side(frame_b, prep_b)
-    motions = track_blobs(gray_a, labels_a, blobs_a, gray_b, mask_b, blobs_b)
+    motions = track_blobs(gray_a, labels_a, blobs_a, gray_b, mask_b, blobs_b, priors=priors)
     # V in box coordinates (centroids shifted), a little beyond each blob
     local = [replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in motions]
     init = np.zeros((h, w, 2), np.float32)

@@ -21,6 +21,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .cache import FrameMotion, MotionCache, default_cache_dir
+from .coherence import opposite_prior
 from .compose import (ForegroundMask, foreground_mask, match_channels, render_inputs,
                       shadow_neighbours, smear_frame)
 from .edges import beyond_at_analysis
@@ -131,7 +132,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             window[j] = (rgb, m, frame_data(rgb, m, disp))
         return window[j]
 
-    def pair(i: int, j: int) -> Optional[PairMotion]:
+    def pair(i: int, j: int, priors: Optional[dict] = None) -> Optional[PairMotion]:
         if not shots.same_shot(i, j):
             return None
         fa, ma, pa = get(i)
@@ -139,7 +140,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             return PairMotion(np.zeros(ma.shape + (2,), np.float32))
         fb, mb, pb = get(j)
         # estimate_motion's field is zero outside ma
-        return estimate_motion(fa, ma, fb, mb, est, prep_a=pa, prep_b=pb)
+        return estimate_motion(fa, ma, fb, mb, est, prep_a=pa, prep_b=pb, priors=priors)
 
     def fld(pm: Optional[PairMotion]) -> Optional[np.ndarray]:
         return None if pm is None else np.asarray(pm.field, np.float32)
@@ -183,7 +184,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         if a not in poses:
             poses.clear()
             poses[a] = pose_frame_motion(len(shot), lambda j: get(a + j),
-                                         lambda k, j: pair(a + k, a + j), int(est.min_blob_area),
+                                         lambda k, j, pri=None: pair(a + k, a + j, pri),
+                                         int(est.min_blob_area),
                                          None if shot.static else
                                          lambda k, j: shot_camera(shot, k, j))
         return poses[a], a
@@ -203,7 +205,9 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             prog.update("analyze", done, len(todo))
             continue
         _, mask, prep = get(i)
-        fwd, bwd = pair(i, i + 1), pair(i, i - 1)
+        # backward first: the forward is chosen with the motion it predicts (core.coherence)
+        bwd = pair(i, i - 1)
+        fwd = pair(i, i + 1, opposite_prior(bwd.blobs) if bwd is not None else None)
         mirror_unexplained(fwd, bwd, prep.labels)
         f, b = fld(fwd), fld(bwd)
         # the neighbours' masks are in the window already (their pairs were estimated)

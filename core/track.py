@@ -65,7 +65,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Optional, Sequence, Tuple
+from typing import List, Mapping, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -73,7 +73,7 @@ import numpy as np
 from .edges import box_touches_edge
 from .segment import Blob
 
-__all__ = ["BlobMotion", "track_blobs", "blob_field", "rotation_matrix", "tracked_blobs"]
+__all__ = ["BlobMotion", "Prior", "track_blobs", "blob_field", "rotation_matrix", "tracked_blobs"]
 
 #: least score (silhouette NCC x texture zero-mean NCC) of a convincing match
 MIN_SCORE = 0.6
@@ -106,6 +106,52 @@ def _turn_cost(angle: float) -> float:
     """Score handicap of a rendition turned by ``angle`` (radians)."""
     a = abs(angle)
     return _TURN_PENALTY * a + (_HALF_TURN_PENALTY if a > 0.5 * math.pi else 0.0)
+
+
+#: refined candidates whose ranking (score minus the turn and prior handicaps) lies within this
+#: of the best are near ties: the one the sequence confirms, then the smallest turn, wins. Three
+#: identical blades turning 40 degrees match the neighbouring blade (turned by 80) as well (0.985
+#: against 0.97 on the tests' rotor)
+_NEAR_TIE = 0.03
+#: a rendition with a smaller turn than the best coarse one is refined as well when its coarse
+#: score is within this of the best (coarse scores of identical blades differ by up to ~0.06)
+_SMALLER_MARGIN = 0.1
+#: score handicap of a candidate far from the motion the neighbouring frames predict (a
+#: :class:`Prior`), reached at ``Prior.tolerance``; linear below
+PRIOR_WEIGHT = 0.1
+#: a prior's tolerance: this many pixels plus PRIOR_SHARE of the predicted motion's reach
+PRIOR_PX = 3.0
+PRIOR_SHARE = 0.15
+
+
+@dataclass(frozen=True)
+class Prior:
+    """The motion of a blob of frame a into b that the neighbouring frames predict (constant
+    velocity, the reverse pair): ``angle`` radians clockwise about the blob's centroid,
+    ``translation`` (dx, dy) pixels of the centroid; see :mod:`core.coherence`."""
+
+    angle: float
+    translation: Tuple[float, float]
+
+    def deviation(self, angle: float, dx: float, dy: float, radius: float) -> float:
+        """How far (pixels at the blob's reach ``radius``) a motion lies from the prediction."""
+        return (math.hypot(dx - self.translation[0], dy - self.translation[1])
+                + radius * abs(_wrap(angle - self.angle)))
+
+    def tolerance(self, radius: float) -> float:
+        """Deviation, pixels, at which a candidate counts as unconfirmed."""
+        return PRIOR_PX + PRIOR_SHARE * (math.hypot(*self.translation) + radius * abs(self.angle))
+
+    @staticmethod
+    def window(f: int) -> int:
+        """Half-width, pixels at reduction f, of the search around the predicted placement
+        (PRIOR_PX: the prediction is a candidate of its own, not a new search)."""
+        return max(1, int(math.ceil(PRIOR_PX / f)))
+
+    def cost(self, angle: float, dx: float, dy: float, radius: float) -> float:
+        """Score handicap of a candidate (0 at the prediction, PRIOR_WEIGHT from the tolerance)."""
+        dev = self.deviation(angle, dx, dy, radius)
+        return PRIOR_WEIGHT * min(1.0, dev / self.tolerance(radius))
 #: how many candidate renditions get the local angle search
 _TOP_K = 2
 #: a coarse score this high (of a textured blob: texture correlates only when aligned) is taken
@@ -468,9 +514,13 @@ def _blob_window(level: _Level, bb: Blob, f: int, n: int) -> Tuple[int, int, int
 _AREA_RATIO = 4.0
 
 
+#: log area ratio of blobs of b that count as equally alike to the blob of a
+_ALIKE = 0.25
+
+
 def _partners(blob: Blob, blobs_b: Sequence[Blob], shape: Tuple[int, int]) -> List[Blob]:
     """The blobs of b that blob (of a) may have become (at most MAX_PARTNERS, the most alike
-    in area first, then the nearest)."""
+    in area first, by steps of ``_ALIKE`` in log area, then the nearest)."""
     edge_a = box_touches_edge(blob.bbox, shape)
     keep = [bb for bb in blobs_b
             if edge_a or box_touches_edge(bb.bbox, shape)
@@ -480,7 +530,9 @@ def _partners(blob: Blob, blobs_b: Sequence[Blob], shape: Tuple[int, int]) -> Li
         cx, cy = blob.centroid
 
         def rank(bb: Blob) -> Tuple[float, float]:
-            alike = round(abs(math.log(max(bb.area, 1) / max(blob.area, 1))), 1)
+            # areas within ~30 % count as alike (anti-aliasing alone changes identical blades'
+            # areas by a few per cent), then the nearest first: the smallest move is tried first
+            alike = math.floor(abs(math.log(max(bb.area, 1) / max(blob.area, 1))) / _ALIKE)
             return alike, math.hypot(bb.centroid[0] - cx, bb.centroid[1] - cy)
         keep = sorted(keep, key=rank)[:MAX_PARTNERS]
     return keep
@@ -539,9 +591,25 @@ def _climb(level: _Level, tp: _Template, f: int, ang: float, px: float, py: floa
     return best
 
 
+def _choose(refined: Sequence[Tuple[float, float, float, float]], handicap,
+            prior: Optional[Prior], to_full: Tuple[float, float], f: int,
+            radius: float) -> Tuple[float, float, float, float]:
+    """The refined candidate (angle, x, y, score at level f) to keep: among the near ties of
+    the best ranking (score minus ``handicap``), the one nearest the prior (to a pixel), else
+    the smallest turn."""
+    rank = [c[3] - handicap(c) for c in refined]
+    top = max(rank)
+    ties = [c for c, r in zip(refined, rank) if r >= top - _NEAR_TIE]
+    if prior is not None:
+        return min(ties, key=lambda c: (round(prior.deviation(
+            c[0], c[1] * f - to_full[0], c[2] * f - to_full[1], radius)), -c[3]))
+    return min(ties, key=lambda c: (round(abs(_wrap(c[0])), 2), -c[3]))
+
+
 def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blob],
                 image_b: np.ndarray, mask_b: np.ndarray, blobs_b: Sequence[Blob],
-                min_score: float = MIN_SCORE) -> List[BlobMotion]:
+                min_score: float = MIN_SCORE,
+                priors: Optional[Mapping[int, Prior]] = None) -> List[BlobMotion]:
     """Rigid motion (rotation about the centroid + translation) of each blob of a into b.
 
     image_a, image_b: grayscale float32 (H, W) frames (display gray, 0..1); the moving images are
@@ -550,6 +618,9 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
     mask_b, blobs_b: frame b's moving mask (bool) and its blobs (their orientations give the
         rotation candidates).
     min_score: least score of a convincing match.
+    priors: per label of a, the motion the neighbouring frames predict (:class:`Prior`): it is
+        tried as a candidate of its own, and between candidates of similar score the one near
+        it wins (then the smallest turn).
     Returns one :class:`BlobMotion` per blob of a, in the same order.
     """
     image_a = np.asarray(image_a, np.float32)
@@ -598,38 +669,78 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
                     break
             if sure:
                 break
+        prior = priors.get(blob.label) if priors else None
+        to_full = (pad + tp.origin[0], pad + tp.origin[1])
+
+        def handicap(ang: float, x: float, y: float, f: int) -> float:
+            """Turn and prior handicap of a placement (x, y) at level f."""
+            h = _turn_cost(ang)
+            if prior is not None:
+                h += prior.cost(ang, x * f - to_full[0], y * f - to_full[1], tp.radius)
+            return h
+
+        prior_at = None
+        if prior is not None:
+            # the predicted motion, matched at the coarse level in a window its tolerance wide
+            rend = tp.rotated(prior.angle, fc)
+            if not rend.empty:
+                px = (prior.translation[0] + to_full[0]) / fc
+                py = (prior.translation[1] + to_full[1]) / fc
+                x, y, v = _match_window(lc, rend, px, py, prior.window(fc))
+                prior_at = (v, prior.angle, x, y)
+                found.append(prior_at)
         if not found:
             out.append(fail)
             continue
-        found.sort(key=lambda c: -(c[0] - _turn_cost(c[1])))
+        found.sort(key=lambda c: -(c[0] - handicap(c[1], c[2], c[3], fc)))
         step_c = min(math.radians(2.0), fc / tp.radius)
         step_f = min(math.radians(1.0), ff / tp.radius)
         k = fc // ff
         lf = search.level(ff)
-        best = None
+        refined: List[Tuple[float, float, float, float]] = []
         picked: List[Tuple[float, float, float]] = []
         # a sure coarse match is refined alone unless another rendition scored close to it (a
         # checkerboard turned by 180 degrees looks alike at the coarse level: the finer one tells)
         close = len(found) > 1 and found[1][0] > found[0][0] - _SURE_MARGIN
         top_k = 1 if sure and not close else _TOP_K
-        for v, ang, x, y in found:
-            if len(picked) == top_k:
-                break
-            if any(abs(_wrap(ang - a)) < math.radians(0.5) and abs(x - px) < 2 and abs(y - py) < 2
-                   for a, px, py in picked):
+        # also refined: the prediction if it is convincing at all, and the best rendition with
+        # a smaller turn than the first if it scored nearly as well (three identical blades:
+        # the neighbouring blade's rendition may come out a little better at this level)
+        todo = list(found[:top_k])
+        if prior_at is not None and prior_at not in todo:
+            todo.append(prior_at)
+        turn0 = abs(_wrap(found[0][1]))
+        smaller = [c for c in found if abs(_wrap(c[1])) < turn0 - math.radians(5.0)
+                   and c[0] >= found[0][0] - _SMALLER_MARGIN]
+        if smaller and smaller[0] not in todo:
+            todo.append(smaller[0])
+        for cand in todo:
+            v, ang, x, y = cand
+            if cand is not prior_at and any(
+                    abs(_wrap(ang - a)) < math.radians(0.5) and abs(x - px) < 2 and abs(y - py) < 2
+                    for a, px, py in picked):
                 continue  # the same rendition found again near another blob of b
             picked.append((ang, x, y))
             # local angle search at the coarse level, then re-match at the finer level (in a
-            # small window) with a finer angle search; the finer score decides
-            ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c)
-            if ff != fc:
+            # small window) with a finer angle search; the finer score decides. The prediction
+            # skips the coarse search (a fine texture, e.g. stripes, aliases at the coarse
+            # level: the true placement may score low there and drift)
+            if cand is prior_at and ff != fc:
+                x, y, v = _match_window(lf, tp.rotated(ang, ff),
+                                        (prior.translation[0] + to_full[0]) / ff,
+                                        (prior.translation[1] + to_full[1]) / ff,
+                                        prior.window(ff))
+                ang, x, y, v = _climb(lf, tp, ff, ang, x, y, v, step_f)
+            elif ff != fc:
+                ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c)
                 x, y, v = _match_window(lf, tp.rotated(ang, ff), x * k, y * k, k + 1)
                 ang, x, y, v = _climb(lf, tp, ff, ang, x, y, v, step_f)
             else:
+                ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c)
                 ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c / 4.0)
-            if best is None or v - _turn_cost(ang) > best[3] - _turn_cost(best[0]):
-                best = (ang, x, y, v)
-        ang, x, y, v = best
+            refined.append((ang, x, y, v))
+        ang, x, y, v = _choose(refined, lambda c: handicap(c[0], c[1], c[2], ff),
+                               prior, to_full, ff, tp.radius)
         # judged at the finer level: full resolution is too strict under deformation
         score = _judge(lf, tp.rotated(ang, ff), x, y)
         x, y = x * ff, y * ff

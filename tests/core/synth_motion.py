@@ -194,3 +194,54 @@ def static_shot(n: int = 3, noise: float = 2.0 / 255.0) -> Shot:
                                      0, 1)) for _ in range(n)]
     eye = np.eye(3)
     return Shot(frames, srgb_to_linear(bg), [np.zeros((H, W), bool)] * n, [eye] * n, [0.0] * n)
+
+
+def rotor(n: int = 6, step_deg: float = -40.0, hub: Tuple[float, float] = (160.0, 120.0),
+          radius: float = 62.0, seed: int = 11) -> Shot:
+    """Three identical textured 64x22 blades on a flat hub (part of the backdrop, so each
+    blade is a blob of its own) turning in place ``step_deg`` deg/frame about ``hub``: a blade
+    turned by ``step_deg`` looks the same as its neighbour turned by ``step_deg + 120``.
+    ``placements`` holds blade 0's; ``parts[k][b]`` blade b's in frame k; the angles are
+    blade 0's."""
+    bg = colour(texture(H, W, seed, 0.12, 0.42), (1.0, 0.95, 0.9))
+    hub_px = (int(round(hub[0])), int(round(hub[1])))
+    cv2.circle(bg, hub_px, 26, (0.5, 0.5, 0.55), -1, cv2.LINE_AA)
+    blade = colour(texture(22, 64, seed + 100, 0.62, 0.98), (0.95, 1.0, 0.85))
+    centre = (31.5, 10.5)
+    frames, masks, places, angles = [], [], [], []
+    for k in range(n):
+        srgb = bg.copy()
+        m_all = np.zeros((H, W), bool)
+        pl = []
+        for b in range(3):
+            ang = math.radians(10.0 + k * step_deg + 120.0 * b)
+            a = affine(ang, centre, (hub[0] + radius * math.cos(ang), hub[1] + radius * math.sin(ang)))
+            o = cv2.warpAffine(blade, a[:2], (W, H), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
+            al = cv2.warpAffine(np.ones((22, 64), np.float32), a[:2], (W, H),
+                                flags=cv2.INTER_LINEAR)[..., None]
+            srgb = al * o + (1.0 - al) * srgb
+            m_all |= al[..., 0] > 0.5
+            pl.append(a)
+        frames.append(srgb_to_linear(srgb))
+        masks.append(m_all)
+        places.append(pl)
+        angles.append(math.radians(10.0 + k * step_deg))
+    shot = Shot(frames, srgb_to_linear(bg), masks, [p[0] for p in places], angles)
+    shot.parts = places  # type: ignore[attr-defined]
+    return shot
+
+
+def parts_true_field(shot: Shot, i: int, j: int, size: Tuple[int, int]) -> np.ndarray:
+    """True field from frame i to j of a shot of several rigid parts (``shot.parts``, each an
+    object of ``size`` (w, h) px), zero off them."""
+    ow, oh = size
+    f = np.zeros((H, W, 2), np.float32)
+    ys, xs = np.mgrid[0:H, 0:W].astype(np.float64)
+    for a_i, a_j in zip(shot.parts[i], shot.parts[j]):  # type: ignore[attr-defined]
+        on = cv2.warpAffine(np.ones((oh, ow), np.float32), a_i[:2], (W, H),
+                            flags=cv2.INTER_LINEAR) > 0.5
+        m = a_j @ np.linalg.inv(a_i)
+        f[on, 0] = (m[0, 0] * xs + m[0, 1] * ys + m[0, 2] - xs)[on]
+        f[on, 1] = (m[1, 0] * xs + m[1, 1] * ys + m[1, 2] - ys)[on]
+    return f
