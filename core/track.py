@@ -681,11 +681,14 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
 
         prior_at = None
         if prior is not None:
-            # the predicted motion, matched at the coarse level in a window its tolerance wide
+            # the predicted motion, matched at the coarse level within PRIOR_PX of its placement
             rend = tp.rotated(prior.angle, fc)
-            if not rend.empty:
-                px = (prior.translation[0] + to_full[0]) / fc
-                py = (prior.translation[1] + to_full[1]) / fc
+            px = (prior.translation[0] + to_full[0]) / fc
+            py = (prior.translation[1] + to_full[1]) / fc
+            inside = (0 <= px <= lc.shape[1] - rend.n and 0 <= py <= lc.shape[0] - rend.n)
+            if not inside:
+                prior = None  # predicted beyond the padded frame: nothing to try there
+            elif not rend.empty:
                 x, y, v = _match_window(lc, rend, px, py, prior.window(fc))
                 prior_at = (v, prior.angle, x, y)
                 found.append(prior_at)
