@@ -92,8 +92,12 @@ def retime_frame(seq: FrameSequence, cache: MotionCache, t: float, rnd: RenderSe
     if not (lo - ON_FRAME <= t < hi + 1):
         raise LocusError(f"retime: time {t} is outside the input ({lo}..{hi} frames)")
     if get is None:
+        memo: dict = {}
+
         def get(j: int):
-            return seq.read(j), cache.load(j)
+            if j not in memo:   # a few frames, each asked for several times
+                memo[j] = (seq.read(j), cache.load(j))
+            return memo[j]
     fg = foreground_mask(rnd, seq)
     h = 0.5 * rnd.shutter_frames
     j, u = nearest_pose(max(t, lo), hi + 1, lambda k: get(k)[1], lo)
@@ -167,37 +171,36 @@ AGREE_SHIFT = 6
 AGREE_STEPS = 7
 
 
-def nearest_match(a: np.ndarray, b: np.ndarray, r: int, steps: int = AGREE_STEPS) -> np.ndarray:
-    """(H, W) float32: at each pixel of display image ``a``, the smallest colour distance
-    (:func:`core.segment.colour_distance`) to ``b`` shifted by up to ``r`` pixels (``steps``
-    shifts per axis, edges replicated): small where ``b`` shows the same thing nearby."""
-    import cv2
+def nearest_match(a: np.ndarray, b: np.ndarray, ys: np.ndarray, xs: np.ndarray, r: int,
+                  steps: int = AGREE_STEPS) -> np.ndarray:
+    """(N,) float32: at the pixels (ys, xs) of display image ``a`` (H, W, 3), the smallest colour
+    distance (:func:`core.segment.colour_distance`) to ``b`` shifted by up to ``r`` pixels
+    (``steps`` shifts per axis, edges replicated): small where ``b`` shows the same thing
+    nearby."""
     from .segment import colour_distance
     h, w = a.shape[:2]
-    pad = cv2.copyMakeBorder(np.ascontiguousarray(b), r, r, r, r, cv2.BORDER_REPLICATE)
+    pa = np.ascontiguousarray(a[ys, xs].reshape(-1, 1, 3))
     best = None
-    for dy in sorted({int(round(v)) for v in np.linspace(-r, r, steps)}):
-        for dx in sorted({int(round(v)) for v in np.linspace(-r, r, steps)}):
-            d = colour_distance(a, pad[r + dy:r + dy + h, r + dx:r + dx + w])
+    offsets = sorted({int(round(v)) for v in np.linspace(-r, r, steps)})
+    for dy in offsets:
+        yy = np.clip(ys + dy, 0, h - 1)
+        for dx in offsets:
+            pb = np.ascontiguousarray(b[yy, np.clip(xs + dx, 0, w - 1)].reshape(-1, 1, 3))
+            d = colour_distance(pa, pb).reshape(-1)
             best = d if best is None else np.minimum(best, d, out=best)
     return best
 
 
 def disagreement(a: np.ndarray, b: np.ndarray, r: int, scale: float) -> np.ndarray:
     """(H, W) float32: how far two display images (H, W, 3) differ where neither matches the
-    other within ``r`` pixels (the larger of the two :func:`nearest_match` distances); worked
-    out only around the pixels whose plain colour distance reaches half ``scale`` (elsewhere
-    it is that plain distance)."""
+    other within ``r`` pixels (the larger of the two :func:`nearest_match` distances), worked
+    out where their plain colour distance reaches half ``scale`` (elsewhere it is that plain
+    distance, already small)."""
     from .segment import colour_distance
     d = colour_distance(a, b)
     ys, xs = np.nonzero(d >= 0.5 * scale)
-    if ys.size == 0 or r <= 0:
-        return d
-    h, w = d.shape
-    y0, y1 = max(int(ys.min()) - 2 * r, 0), min(int(ys.max()) + 2 * r + 1, h)
-    x0, x1 = max(int(xs.min()) - 2 * r, 0), min(int(xs.max()) + 2 * r + 1, w)
-    sa, sb = a[y0:y1, x0:x1], b[y0:y1, x0:x1]
-    d[y0:y1, x0:x1] = np.maximum(nearest_match(sa, sb, r), nearest_match(sb, sa, r))
+    if ys.size and r > 0:
+        d[ys, xs] = np.maximum(nearest_match(a, b, ys, xs, r), nearest_match(b, a, ys, xs, r))
     return d
 
 
