@@ -390,19 +390,22 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
             tlut[lab] = -1 if t is None else t
         tmap = tlut[labels]
         disp = np.zeros(mask.shape + (2,), np.float32)
+        guess = np.zeros(mask.shape, bool)
         pms: Dict[int, object] = {}
         for t in sorted(set(int(v) for v in np.unique(tmap[mask])) - {-1}):
             pm = pair(i, t, priors) if name == "fwd" and priors else pair(i, t)
             pms[t] = pm
             sel = (tmap == t) & mask
             disp[sel] = pm.field[sel]
-        sides[name] = (tlut, tmap, disp, pms)
+            if pm.guessed is not None:
+                guess |= sel & pm.guessed
+        sides[name] = (tlut, tmap, disp, pms, guess)
         if name == "bwd":
             from .coherence import opposite_prior
             for t, pm in pms.items():
                 priors.update(opposite_prior([m for m in pm.blobs if tlut[m.label] == t]))
     # the previous pose's interval, from the blob of the backward target each object lands on
-    _, _, bdisp, _ = sides["bwd"]
+    _, _, bdisp, _, _ = sides["bwd"]
     for b in prep.blobs:
         t = plan.bwd.get(b.label)
         s, e = plan.runs[b.label]
@@ -424,7 +427,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
     vel: Dict[str, Optional[PairMotion]] = {}
     dtmaps = {}
     for name, dts in (("fwd", plan.dt_fwd), ("bwd", plan.dt_bwd)):
-        tlut, tmap, disp, pms = sides[name]
+        tlut, tmap, disp, pms, guess = sides[name]
         dlut = np.ones(nlab, np.float32)
         for lab, dt in dts.items():
             dlut[lab] = dt
@@ -444,7 +447,8 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
             unexplained += [lab for lab in pm.unexplained if tlut[lab] == t]
         # a blob without a target on this side (its run reaches the shot's end) is unexplained
         unexplained += [lab for lab in range(1, nlab) if tlut[lab] == -1]
-        vel[name] = PairMotion(field_v.astype(np.float32), blobs, unexplained)
+        vel[name] = PairMotion(field_v.astype(np.float32), blobs, unexplained,
+                               guessed=guess if guess.any() else None)
     fwd, bwd = vel["fwd"], vel["bwd"]
     mirror_unexplained(fwd, bwd, labels)
     f = None if fwd is None else fwd.field

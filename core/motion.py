@@ -11,7 +11,7 @@ backward fields estimate_motion(i, i-1).
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import List, Mapping, Optional, Tuple
+from typing import List, Mapping, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -20,6 +20,7 @@ from .errors import LocusError
 from .flow import refine_field, to_gray8
 from .segment import Blob, display_gray, find_blobs
 from .settings import EstimateSettings
+from .objects import PARTIAL, distinct, explained_share, fit_merged, group_motions, invert
 from .track import BlobMotion, Prior, blob_field, track_blobs, tracked_blobs
 
 #: the blob field is extended this many pixels beyond each blob, so that the flow composition
@@ -40,11 +41,26 @@ class PairMotion:
     unexplained: labels (in a's label image) of tracked blobs that neither a rigid match nor
         the reverse tracking explains: their field is the flow's guess alone (typically an
         object leaving the frame, or vanishing, between a and b).
+    rigid: every rigid motion a -> b the pair used (the matched blobs', and those fitted to
+        merged blobs), for the neighbouring pairs to try (``estimate_motion(..., carry=)``).
+    guessed: bool (H, W) or None: pixels of merged blobs that no motion explains (the part of
+        the back object covered in b), given the motion of the nearest explained pixel; where
+        the other side explains them, :func:`mirror_unexplained` mirrors it.
+    objects: int32 (H, W) or None: a's blob labels with each merged blob split into the
+        pixels of each of its motions (new labels above a's), the objects the confidence of
+        the frame's vectors judges apart (``core.confidence.limited_fields``).
+    partial: labels of matched blobs whose one motion explains under
+        :data:`core.objects.PARTIAL` of them (another object may be merged into them: the
+        motions of the frame's other pair are then worth trying, ``carry=``).
     """
 
     field: np.ndarray
     blobs: list = field(default_factory=list)
     unexplained: List[int] = field(default_factory=list)
+    rigid: list = field(default_factory=list)
+    guessed: Optional[np.ndarray] = None
+    objects: Optional[np.ndarray] = None
+    partial: List[int] = field(default_factory=list)
 
 
 @dataclass
@@ -144,16 +160,16 @@ REVERSE_COVER = 0.9
 
 
 def _reverse_fill(init: np.ndarray, box: tuple, grown: np.ndarray, unmatched: list,
-                  a: FrameData, b: FrameData) -> List[int]:
+                  a: FrameData, b: FrameData, rev: Optional[List[BlobMotion]] = None) -> List[int]:
     """Fallback for blobs of a that no rigid motion explains, typically two objects merged into
     one blob in a that are apart in b (they cross): track b's blobs into a, and give each pixel
     x of an unmatched blob the motion of the b-blob whose moved footprint covers it,
     ``V(x) = T^-1(x) - x``. Fills ``init`` in place (box coordinates of ``grown``); returns the
     labels of the unmatched blobs covered to REVERSE_COVER. a, b: the two frames' gray, mask,
-    labels and blobs."""
+    labels and blobs; rev: the matched motions of b's blobs into a (tracked here if None)."""
     labels_a, labels_b = a.labels, b.labels
-    rev = [m for m in track_blobs(b.gray, b.labels, b.blobs, a.gray, a.mask, a.blobs)
-           if m.matched]
+    if rev is None:
+        rev = _reverse_motions(a, b)
     if not rev:
         return []
     y0, x0 = box[0].start, box[1].start
@@ -242,12 +258,91 @@ def _extend(grown: np.ndarray, moves: List[BlobMotion], blobs: List[Blob],
     return ext, back_all
 
 
+def _reverse_motions(a: FrameData, b: FrameData) -> List[BlobMotion]:
+    """The matched rigid motions of b's blobs into a (b -> a)."""
+    return [m for m in track_blobs(b.gray, b.labels, b.blobs, a.gray, a.mask, a.blobs)
+            if m.matched]
+
+
+def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[BlobMotion],
+                 a: FrameData, b: FrameData, unmatched: Sequence[int], rev: List[BlobMotion],
+                 carry: Sequence[BlobMotion], used: list, guessed: np.ndarray,
+                 objects: np.ndarray) -> List[int]:
+    """Several rigid motions for blobs of a that one does not explain: objects merged into one
+    blob (:func:`core.objects.fit_merged`). An unmatched blob is tried with the motions
+    ``carry`` (a -> b, from the neighbouring pairs), b's blobs tracked into a (``rev``,
+    inverted), then the tracker's own best match of it; a matched blob with a carried motion
+    of another object inside its box (two objects merged, the tracker matching the larger) with
+    its own match and those, and only a fit of two motions or more counts (it is then marked
+    unmatched in ``motions``: its one rigid motion is not the blob's). Fills ``init`` in place
+    on each fitted blob and its grown ring (box coordinates of ``grown``; the ring takes the
+    motion of the nearest blob pixel); appends the motions used to ``used``, marks the pixels
+    no motion explains in ``guessed`` (bool (H, W)) and gives each motion's pixels a label of
+    their own in ``objects`` (a copy of a's labels); returns the labels fitted."""
+    y0, x0 = box[0].start, box[1].start
+    inverted = [invert(m) for m in rev]
+    fitted = []
+    next_label = int(objects.max()) + 1
+    for k, m in enumerate(motions):
+        blob = next((bl for bl in a.blobs if bl.label == m.label), None)
+        if blob is None:
+            continue
+        if m.label in unmatched:
+            fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs,
+                             list(carry) + inverted, m)
+        elif m.matched and carry:
+            bx, by, bw, bh = blob.bbox
+            others = [c for c in carry if bx <= c.centroid[0] < bx + bw
+                      and by <= c.centroid[1] < by + bh and distinct(c, m, blob)]
+            if not others:
+                continue
+            fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs, [m] + others,
+                             peels=0, split=True)
+            if fit is not None:
+                motions[k] = replace(m, matched=False)
+        else:
+            continue
+        if fit is None:
+            continue
+        choice, ok, fld, fitted_motions = fit
+        used += fitted_motions
+        bx, by, bw, bh = blob.bbox
+        guessed[by:by + bh, bx:bx + bw] |= (choice >= 0) & ~ok
+        sub = objects[by:by + bh, bx:bx + bw]
+        for k in range(len(fitted_motions)):
+            sub[choice == k] = next_label + k
+        next_label += len(fitted_motions)
+        # the blob's grown ring (box coordinates), inside the blob's box grown by GROW
+        gx0, gy0 = max(bx - x0 - GROW, 0), max(by - y0 - GROW, 0)
+        gx1 = min(bx - x0 + bw + GROW, grown.shape[1])
+        gy1 = min(by - y0 + bh + GROW, grown.shape[0])
+        region = grown[gy0:gy1, gx0:gx1] == m.label
+        inside = np.zeros_like(region)
+        sub_sel = a.labels[by:by + bh, bx:bx + bw] == m.label
+        iy0, ix0 = by - y0 - gy0, bx - x0 - gx0
+        inside[iy0:iy0 + bh, ix0:ix0 + bw] = sub_sel
+        big = np.zeros(region.shape + (2,), np.float32)
+        big[iy0:iy0 + bh, ix0:ix0 + bw][sub_sel] = fld[sub_sel]
+        ring = region & ~inside
+        if ring.any():
+            _, near = cv2.distanceTransformWithLabels((~inside).astype(np.uint8), cv2.DIST_L2,
+                                                      5, labelType=cv2.DIST_LABEL_PIXEL)
+            oy, ox = np.nonzero(inside)
+            idx = near[ring] - 1
+            big[ring] = big[oy[idx], ox[idx]]
+        dst = init[box][gy0:gy1, gx0:gx1]
+        dst[region] = big[region]
+        fitted.append(m.label)
+    return fitted
+
+
 def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
                     mask_b: np.ndarray, settings: EstimateSettings, *,
                     prep_a: Optional[FrameData] = None,
                     prep_b: Optional[FrameData] = None,
                     hold_ring: Optional[int] = HOLD_RING,
-                    priors: Optional[Mapping[int, Prior]] = None) -> PairMotion:
+                    priors: Optional[Mapping[int, Prior]] = None,
+                    carry: Sequence[BlobMotion] = ()) -> PairMotion:
     """Track the blobs of a into b (rotation + translation by NCC over the whole of b's moving
     image, off-screen positions included), build the per-pixel field V, warp, and refine it with
     the optical flow ``settings.flow``. frame_*: (H, W, 3|4) float32 linear RGB(A); mask_*: bool
@@ -268,6 +363,9 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     correction (None: never; see :data:`HOLD_RING`). priors: per label of a, the motion the
     neighbouring frames predict (:func:`core.coherence.opposite_prior`), for the tracker to prefer
     between candidates of similar score.
+    carry: rigid motions a -> b worked out for the neighbouring pairs (:func:`core.objects.carry`),
+    tried on blobs that no single motion explains: an object's motion from the frames where it
+    was a blob of its own, while it is merged with another.
     """
     settings.validate()
     mask_a = np.asarray(mask_a, bool)
@@ -299,6 +397,8 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     gray_a, g8_a = side(frame_a, prep_a)
     gray_b, g8_b = side(frame_b, prep_b)
     motions = track_blobs(gray_a, labels_a, blobs_a, gray_b, mask_b, blobs_b, priors=priors)
+    # blobs that move as one (parts of one object) share one rigid motion
+    motions = group_motions(gray_a, labels_a, blobs_a, gray_b, mask_b, motions)
     # V in box coordinates (centroids shifted), a little beyond each blob
     local = [replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in motions]
     init = np.zeros((h, w, 2), np.float32)
@@ -310,13 +410,19 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     # (~40 blobs, forward EPE on the object): holding 4.0 px, not holding 1.15 px.
     tracked = tracked_blobs(blobs_a)
     unmatched = [m.label for m in motions if not m.matched and m.label in tracked]
-    if unmatched and blobs_b:
-        covered = _reverse_fill(init, box, grown, unmatched,
-                                FrameData(gray_a, g8_a, mask_a, labels_a, blobs_a),
-                                FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b))
-        unexplained = [lab for lab in unmatched if lab not in covered]
-    else:
-        covered, unexplained = [], unmatched
+    fitted: List[BlobMotion] = []
+    guessed = np.zeros((h, w), bool)
+    fa = FrameData(gray_a, g8_a, mask_a, labels_a, blobs_a)
+    fb = FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b)
+    rev = _reverse_motions(fa, fb) if unmatched and blobs_b else []
+    # merged blobs: several motions, each pixel the one that explains it
+    objects = labels_a.copy()
+    covered = _merged_fill(init, box, grown, motions, fa, fb, unmatched, rev, carry, fitted,
+                           guessed, objects)
+    rest = [lab for lab in unmatched if lab not in covered]
+    if rest and rev:
+        covered += _reverse_fill(init, box, grown, rest, fa, fb, rev)
+    unexplained = [lab for lab in unmatched if lab not in covered]
     # what no rigid motion explains starts the flow from where its silhouette went; every
     # blob's flow may reach where b's mask lands when taken back by the blob's motion
     coarse = (_coarse_motions(unexplained, labels_a, blobs_a, mask_b)
@@ -351,7 +457,13 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
                             to_gray8(gray_b) if g8_b is None else g8_b, init, settings.flow,
                             roi=roi, hold=hold)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
-    return PairMotion(field_out, motions, unexplained)
+    rigid = [m for m in motions if m.matched] + fitted
+    by_label = {bl.label: bl for bl in blobs_a}
+    partial = [m.label for m in motions if m.matched and m.label not in covered
+               and explained_share(gray_a, labels_a, by_label[m.label], gray_b, mask_b, m)
+               < PARTIAL]
+    return PairMotion(field_out, motions, unexplained, rigid, guessed if fitted else None,
+                      objects if fitted else None, partial)
 
 
 def mirror_unexplained(forward: Optional[PairMotion], backward: Optional[PairMotion],
@@ -364,9 +476,17 @@ def mirror_unexplained(forward: Optional[PairMotion], backward: Optional[PairMot
     pairs). Where the other side's blob was matched rigidly (rotation R about its centroid c,
     translation t: T(x) = R (x - c) + c + t), the blob takes the mirrored motion
     ``R^-1 (x - c) + c - t - x`` (the centroid goes on at the same velocity, the blob goes on
-    turning at the same rate); otherwise ``-field``. Edits the fields in place."""
+    turning at the same rate); otherwise ``-field``. Pixels of a merged blob that no motion
+    explains on one side (``PairMotion.guessed``) and the other side does take ``-field`` of
+    the other side too. Edits the fields in place."""
     if forward is None or backward is None:
         return
+    for src, dst in ((backward, forward), (forward, backward)):
+        if dst.guessed is not None:
+            sel = dst.guessed & ~np.isin(labels, list(src.unexplained))
+            if src.guessed is not None:
+                sel &= ~src.guessed
+            dst.field[sel] = -src.field[sel]
     for src, dst in ((backward, forward), (forward, backward)):
         rigid = {m.label: m for m in src.blobs if m.matched}
         for lab in set(dst.unexplained) - set(src.unexplained):

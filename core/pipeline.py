@@ -30,6 +30,7 @@ from .files import top_missing
 from .frames_io import (FrameSequence, PathLike, check_output_location, file_digest,
                         open_sequence, write_image)
 from .motion import PairMotion, estimate_motion, frame_data, mirror_unexplained
+from .objects import carried, carry, invert, news, scaled
 from .plate import load_plate, shot_noise
 from .progress import Progress, as_progress
 from .segment import auto_threshold, display_rgb, segment_frame
@@ -132,15 +133,65 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             window[j] = (rgb, m, frame_data(rgb, m, disp))
         return window[j]
 
+    # Objects merged into one blob at frame i are fitted with the objects' motions from the
+    # neighbouring pairs (core.objects): frame i's pair to the other side, mirrored, and the
+    # pair i-1 -> i, carried on or inverted. Only estimates made without such motions ("raw")
+    # are carried, and they are made when frame i needs them, so that frame i's analysis
+    # depends on the frames it reads and not on which frames were analysed before it.
+    raw: Dict[tuple, PairMotion] = {}
+    final: Dict[Tuple[int, int], PairMotion] = {}
+    objects_of: Dict[int, np.ndarray] = {}    # frame -> its blob labels, merged blobs split
+
+    def estimate(i: int, j: int, priors: Optional[dict], cands: Sequence = ()) -> PairMotion:
+        fa, ma, pa = get(i)
+        fb, mb, pb = get(j)
+        # estimate_motion's field is zero outside ma
+        return estimate_motion(fa, ma, fb, mb, est, prep_a=pa, prep_b=pb, priors=priors,
+                               carry=cands)
+
+    def raw_pair(i: int, j: int, priors: Optional[dict] = None) -> PairMotion:
+        key = (i, j, None if not priors else tuple(sorted((k, repr(v))
+                                                          for k, v in priors.items())))
+        if key not in raw:
+            if len(raw) >= 8:
+                del raw[next(iter(raw))]
+            raw[key] = estimate(i, j, priors)
+        return raw[key]
+
+    def carried_into(i: int, j: int) -> list:
+        """Motions for the pair i -> j from the raw pairs i -> k (k on the other side) and
+        i-1 -> i."""
+        out = []
+        k = 2 * i - j
+        if 0 <= k < len(seq) and shots.same_shot(i, k):
+            out += carry({(i, k): raw_pair(i, k).rigid}, i, j)
+        if i >= 1 and shots.same_shot(i - 1, i) and get(i - 1)[1].any():
+            before = raw_pair(i - 1, i).rigid
+            out += ([scaled(invert(m), i - j) for m in before] if j < i
+                    else [scaled(carried(m), j - i) for m in before])
+        return out
+
     def pair(i: int, j: int, priors: Optional[dict] = None) -> Optional[PairMotion]:
         if not shots.same_shot(i, j):
             return None
-        fa, ma, pa = get(i)
+        ma = get(i)[1]
         if not ma.any():
             return PairMotion(np.zeros(ma.shape + (2,), np.float32))
-        fb, mb, pb = get(j)
-        # estimate_motion's field is zero outside ma
-        return estimate_motion(fa, ma, fb, mb, est, prep_a=pa, prep_b=pb, priors=priors)
+        if (i, j) in final:
+            return final[(i, j)]
+        for key in [key for key in final if key[0] != i]:
+            del final[key]
+        pm = raw_pair(i, j, priors)
+        if pm.unexplained or pm.partial or pm.guessed is not None:
+            cands = carried_into(i, j)
+            if news(cands, pm.rigid):
+                pm = estimate(i, j, priors, cands)
+        final[(i, j)] = pm
+        if pm.objects is not None and i not in objects_of:
+            if len(objects_of) >= 4:
+                del objects_of[next(iter(objects_of))]
+            objects_of[i] = pm.objects   # frame i's merged blobs split into their objects
+        return pm
 
     def fld(pm: Optional[PairMotion]) -> Optional[np.ndarray]:
         return None if pm is None else np.asarray(pm.field, np.float32)
@@ -164,6 +215,10 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             if not judged.any():
                 return m
             labels = np.where(judged, labels, 0)
+        split = objects_of.pop(i, None)
+        if split is not None:
+            # each object of a merged blob has its own plausible motion
+            labels = np.where(labels > 0, split, 0)
         nxt = frame_disp.get(i + 1) if m.forward is not None else None
         prv = frame_disp.get(i - 1) if m.backward is not None else None
         f, b, conf = limited_fields(frame_disp[i], judged, labels, m.forward, nxt, m.backward,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Tuple
+from typing import List, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -245,3 +245,86 @@ def parts_true_field(shot: Shot, i: int, j: int, size: Tuple[int, int]) -> np.nd
         f[on, 0] = (m[0, 0] * xs + m[0, 1] * ys + m[0, 2] - xs)[on]
         f[on, 1] = (m[1, 0] * xs + m[1, 1] * ys + m[1, 2] - ys)[on]
     return f
+
+
+@dataclass
+class Layered:
+    """Textured rigid objects over a backdrop, drawn back to front (the last in front).
+    frames: linear float32 (H, W, 3); plate: linear; masks[i][k]: where object k is *seen* in
+    frame i (bool, alpha > 0.5, minus what the objects in front cover); placements[i][k]: object
+    k's 3x3 object->image map in frame i."""
+
+    frames: List[np.ndarray]
+    plate: np.ndarray
+    masks: List[List[np.ndarray]]
+    placements: List[List[np.ndarray]]
+
+    def true_field(self, i: int, j: int, k: int) -> np.ndarray:
+        """Object k's analytic motion from frame i to frame j at frame i's pixels (everywhere)."""
+        m = self.placements[j][k] @ np.linalg.inv(self.placements[i][k])
+        ys, xs = np.mgrid[0:H, 0:W].astype(np.float64)
+        return np.stack([m[0, 0] * xs + m[0, 1] * ys + m[0, 2] - xs,
+                         m[1, 0] * xs + m[1, 1] * ys + m[1, 2] - ys], axis=-1).astype(np.float32)
+
+
+def layered(sizes: List[Tuple[int, int]], poses: List[List[Tuple[float, Tuple[float, float]]]],
+            seed: int = 30, flat: Optional[List[bool]] = None,
+            disc: Optional[List[bool]] = None) -> Layered:
+    """Objects of ``sizes`` (w, h) at ``poses[i][k]`` = (angle, centre position) in frame i,
+    each with its own texture (or a flat colour where ``flat[k]``; an ellipse filling its box
+    where ``disc[k]``), the later ones in front."""
+    bg = colour(texture(H, W, seed, 0.12, 0.42), (1.0, 0.95, 0.9))
+    tints = [(0.95, 1.0, 0.85), (1.0, 0.85, 0.95), (0.85, 0.95, 1.0)]
+    objs = [np.full((h, w, 3), (0.85, 0.8, 0.7), np.float32) if flat and flat[k]
+            else colour(texture(h, w, seed + 1 + k, 0.55, 0.98), tint)
+            for k, ((w, h), tint) in enumerate(zip(sizes, tints))]
+    alphas = []
+    for k, (w, h) in enumerate(sizes):
+        al = np.ones((h, w), np.float32)
+        if disc and disc[k]:
+            yy, xx = np.mgrid[0:h, 0:w]
+            al = ((((xx - (w - 1) / 2.0) / (w / 2.0)) ** 2 + ((yy - (h - 1) / 2.0) / (h / 2.0)) ** 2)
+                  <= 1.0).astype(np.float32)
+            al = cv2.GaussianBlur(al, (0, 0), 0.7)
+        alphas.append(al)
+    frames, masks, places = [], [], []
+    for pose in poses:
+        srgb = bg.copy()
+        seen, pl = [], []
+        for (w, h), o, alpha, (ang, pos) in zip(sizes, objs, alphas, pose):
+            a = affine(ang, ((w - 1) / 2.0, (h - 1) / 2.0), pos)
+            img = cv2.warpAffine(o, a[:2], (W, H), flags=cv2.INTER_LINEAR,
+                                 borderMode=cv2.BORDER_REPLICATE)
+            al = cv2.warpAffine(alpha, a[:2], (W, H), flags=cv2.INTER_LINEAR)[..., None]
+            srgb = al * img + (1.0 - al) * srgb
+            m = al[..., 0] > 0.5
+            seen = [s & ~m for s in seen] + [m]
+            pl.append(a)
+        frames.append(srgb_to_linear(srgb))
+        masks.append(seen)
+        places.append(pl)
+    return Layered(frames, srgb_to_linear(bg), masks, places)
+
+
+def crossing_pair(n: int = 9) -> Layered:
+    """Two textured cards crossing in opposite directions at different depths: the back one
+    (84x56) moves +15.3 px/frame, the front one (72x60) -14.2 px/frame and 1.1 px down, their
+    rows overlapping by about 30 px; they are apart in the first and last frames and one merged
+    silhouette in frames 2-4 (the front card covering part of the back one)."""
+    back = [(0.0, (95.0 + 15.3 * k, 104.0)) for k in range(n)]
+    front = [(0.0, (230.0 - 14.2 * k, 140.0 + 1.1 * k)) for k in range(n)]
+    return layered([(84, 56), (72, 60)], [[b, f] for b, f in zip(back, front)])
+
+
+def blade_and_cap(n: int = 3, step_deg: float = 24.0) -> Layered:
+    """One rigid object seen as two blobs: a textured blade (80x24) and, across a 14 px gap
+    the plate shows, a flat round cap (26 px across: no texture, and a silhouette that does not
+    tell its turn), both turning ``step_deg`` deg/frame about a pivot at (150.4, 120.3) that
+    drifts (3.1, -1.7) px/frame."""
+    poses = []
+    for k in range(n):
+        ang = math.radians(15.0 + step_deg * k)
+        hx, hy = 150.4 + 3.1 * k, 120.3 - 1.7 * k
+        c, s = math.cos(ang), math.sin(ang)
+        poses.append([(ang, (hx + c * r, hy + s * r)) for r in (0.0, 67.0)])
+    return layered([(80, 24), (26, 26)], poses, seed=40, flat=[False, True], disc=[False, True])
