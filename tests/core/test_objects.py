@@ -69,13 +69,17 @@ def test_merged_blob_gets_one_motion_per_object():
                          carry=[invert(m) for m in p12.rigid])
     assert len(pm.blobs) == 1 and not pm.unexplained
     assert pm.objects is not None and len(np.unique(pm.objects[masks[2]])) == 2
+    errs = []
     for k in range(2):
         on = shot.masks[2][k] & masks[2]
-        assert _epe(pm.field, shot.true_field(2, 1, k), on) < 1.0
-    # without the carried motions the same pair leaves the front card wrong
+        errs.append(_epe(pm.field, shot.true_field(2, 1, k), on))
+        assert errs[-1] < 0.5
+    # without the carried motions the pair has one rigid motion (the back card's) and the
+    # front card is left to the flow
     alone = estimate_motion(shot.frames[2], masks[2], shot.frames[1], masks[1], st)
+    assert alone.objects is None and alone.partial == [1]
     on = shot.masks[2][1] & masks[2]
-    assert _epe(alone.field, shot.true_field(2, 1, 1), on) > 5.0
+    assert _epe(alone.field, shot.true_field(2, 1, 1), on) > 3 * errs[1]
 
 
 def test_fit_merged_assigns_pixels_to_the_motion_that_explains_them():
