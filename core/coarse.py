@@ -25,7 +25,7 @@ import numpy as np
 
 from .segment import Blob
 
-__all__ = ["SilhouetteShift", "silhouette_shift", "MIN_OVERLAP"]
+__all__ = ["SilhouetteShift", "silhouette_shift", "SmoothStart", "texture_start", "MIN_OVERLAP"]
 
 #: least silhouette NCC of a placement that counts as the blob found in b
 MIN_OVERLAP = 0.5
@@ -47,10 +47,21 @@ class SilhouetteShift:
 
 
 def _parabola(lo: float, mid: float, hi: float) -> float:
+    """Offset in [-0.5, 0.5] of the vertex of the parabola through (-1,lo), (0,mid), (1,hi)."""
     den = lo - 2.0 * mid + hi
     if not np.isfinite(den) or den >= 0:
         return 0.0
     return float(np.clip(0.5 * (lo - hi) / den, -0.5, 0.5))
+
+
+def _subpixel(res: np.ndarray, ix: int, iy: int) -> Tuple[float, float]:
+    """Sub-pixel offsets of the peak (ix, iy) of a score map (parabolic fits in x and y)."""
+    fx = fy = 0.0
+    if 0 < ix < res.shape[1] - 1:
+        fx = _parabola(res[iy, ix - 1], res[iy, ix], res[iy, ix + 1])
+    if 0 < iy < res.shape[0] - 1:
+        fy = _parabola(res[iy - 1, ix], res[iy, ix], res[iy + 1, ix])
+    return fx, fy
 
 
 def silhouette_shift(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
@@ -88,9 +99,156 @@ def silhouette_shift(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
     _, val, _, (ix, iy) = cv2.minMaxLoc(res)
     if val <= 0.0:
         return None
-    fx = _parabola(res[iy, ix - 1], res[iy, ix], res[iy, ix + 1]) if 0 < ix < res.shape[1] - 1 else 0.0
-    fy = _parabola(res[iy - 1, ix], res[iy, ix], res[iy + 1, ix]) if 0 < iy < res.shape[0] - 1 else 0.0
+    fx, fy = _subpixel(res, ix, iy)
     # template top-left at (ix + fx, iy + fy) reduced px of the area, whose origin is (x0, y0)
     dx = x0 + (ix + fx) * f - bx
     dy = y0 + (iy + fy) * f - by
     return SilhouetteShift((float(dx), float(dy)), float(min(val, 1.0)))
+
+
+#: texture matching inside the silhouette: patches of (2 PATCH + 1)^2 px, on images reduced so
+#: that the blob's longer side is at most MATCH_SIDE px, at most MAX_POINTS of them, searched
+#: within REACH times the blob's longer side of where the silhouette's shift puts them
+PATCH = 6
+MATCH_SIDE = 96
+MAX_POINTS = 150
+REACH = 0.35
+#: least zero-mean NCC of a patch match, least texture (std of display gray) of a patch, least
+#: number of matches and least share of them the fit explains (else no texture start)
+MIN_NCC = 0.8
+MIN_STD = 0.02
+MIN_MATCHES = 12
+MIN_INLIERS = 0.5
+#: the fitted field is kept within the range of the matched displacements widened by this
+#: share of it (plus two reduced pixels): the blob's rim, where no patch fits, may move a little
+#: beyond what the inside does, but a quadratic does not run away where nothing was matched
+EXTRAPOLATE = 0.5
+
+
+@dataclass
+class SmoothStart:
+    """A smooth start field over a blob, fitted to its texture's matches: the displacement at
+    (x, y) is ``basis(x, y) @ coef`` (a quadratic in the position about ``centre`` in units of
+    ``scale`` px), pixels, pointing from a to b, kept within the range ``lo``..``hi`` (dx, dy)
+    of the matches it explains (no extrapolation beyond what was seen). matches: how many
+    patch matches it explains."""
+
+    coef: np.ndarray
+    centre: Tuple[float, float]
+    scale: float
+    matches: int
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def at(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """Displacements (..., 2) float32 at pixel positions xs, ys (same shape)."""
+        v = (_basis(xs, ys, self.centre, self.scale) @ self.coef).astype(np.float32)
+        return np.clip(v, self.lo, self.hi)
+
+
+def _basis(xs: np.ndarray, ys: np.ndarray, centre: Tuple[float, float], scale: float
+           ) -> np.ndarray:
+    u = (np.asarray(xs, np.float64) - centre[0]) / scale
+    v = (np.asarray(ys, np.float64) - centre[1]) / scale
+    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1)
+
+
+def _robust_fit(a: np.ndarray, d: np.ndarray, floor: float) -> Tuple[np.ndarray, np.ndarray]:
+    """Least squares ``a @ coef ~ d`` with Tukey weights (cut at 3 robust sigmas, sigma at
+    least ``floor``), started from the distance to the median displacement. Returns (coef,
+    inlier flags)."""
+    res = np.linalg.norm(d - np.median(d, axis=0), axis=1)
+    coef = np.zeros((a.shape[1], 2))
+    for _ in range(10):
+        s = max(1.4826 * float(np.median(res)), floor)
+        wt = np.clip(1.0 - (res / (3.0 * s)) ** 2, 0.0, None) ** 2
+        if np.count_nonzero(wt) < a.shape[1]:
+            break
+        sw = np.sqrt(wt)[:, None]
+        coef = np.linalg.lstsq(a * sw, d * sw, rcond=None)[0]
+        res = np.linalg.norm(a @ coef - d, axis=1)
+    s = max(1.4826 * float(np.median(res)), floor)
+    return coef, res < 3.0 * s
+
+
+def _crop(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    """img[y0:y1, x0:x1] with zeros where the window leaves the frame."""
+    h, w = img.shape[:2]
+    out = np.zeros((y1 - y0, x1 - x0), np.float32)
+    cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    if cx1 > cx0 and cy1 > cy0:
+        out[cy0 - y0:cy1 - y0, cx0 - x0:cx1 - x0] = img[cy0:cy1, cx0:cx1]
+    return out
+
+
+def texture_start(gray_a: np.ndarray, gray_b: np.ndarray, labels_a: np.ndarray, blob: Blob,
+                  mask_b: np.ndarray, shift: Tuple[float, float]) -> Optional[SmoothStart]:
+    """A smooth start field for ``blob`` from its texture: patches inside the blob (the
+    silhouette's edge left out, so its motion does not decide) are matched in b by zero-mean
+    NCC around where ``shift`` (the silhouette's displacement) puts them, and a quadratic in
+    the position is fitted to the matches robustly. It follows a texture that moves unlike its
+    silhouette (a rolling ball's middle moves about twice as far) or deforms smoothly (cloth,
+    a bending body), where a single translation leaves the flow more than it can correct.
+    gray_a / gray_b: display gray (H, W) float32. None when too few matches agree."""
+    h, w = labels_a.shape
+    bx, by, bw, bh = blob.bbox
+    side = max(bw, bh)
+    f = max(1, int(math.ceil(side / MATCH_SIDE)))
+    reach = int(REACH * side) + f
+    pad = (PATCH + 1) * f
+    tx, ty = shift
+    # a's crop: the blob's box; b's: that box moved by the shift, grown by the reach
+    ax0, ay0 = bx - pad, by - pad
+    an_x, an_y = (bw + 2 * pad) // f, (bh + 2 * pad) // f
+    sx0, sy0 = int(math.floor(bx + tx)) - pad - reach, int(math.floor(by + ty)) - pad - reach
+    sn_x, sn_y = (bw + 2 * (pad + reach)) // f, (bh + 2 * (pad + reach)) // f
+
+    def reduce(img: np.ndarray, x0: int, y0: int, nx: int, ny: int) -> np.ndarray:
+        c = _crop(img, x0, y0, x0 + nx * f, y0 + ny * f)
+        return c if f == 1 else cv2.resize(c, (nx, ny), interpolation=cv2.INTER_AREA)
+    a_r = reduce(np.asarray(gray_a, np.float32), ax0, ay0, an_x, an_y)
+    sup = reduce((labels_a == blob.label).astype(np.float32), ax0, ay0, an_x, an_y)
+    b_r = reduce(np.asarray(gray_b, np.float32), sx0, sy0, sn_x, sn_y)
+    mb_r = reduce(np.asarray(mask_b, np.float32), sx0, sy0, sn_x, sn_y)
+    k = 2 * PATCH + 1
+    inner = cv2.erode((sup > 0.99).astype(np.uint8), np.ones((k, k), np.uint8)) > 0
+    if not inner.any():
+        return None
+    step = max(2, int(math.ceil(math.sqrt(np.count_nonzero(inner) / MAX_POINTS))))
+    r = int(math.ceil(reach / f))
+    # reduced b-crop coordinates of a reduced a-crop pixel shifted by the silhouette's motion
+    ox, oy = (ax0 + tx - sx0) / f, (ay0 + ty - sy0) / f
+    src, dst = [], []
+    ys, xs = np.nonzero(inner[::step, ::step])
+    for y, x in zip(ys * step, xs * step):
+        tpl = a_r[y - PATCH:y + PATCH + 1, x - PATCH:x + PATCH + 1]
+        if float(tpl.std()) < MIN_STD:
+            continue
+        cx, cy = int(round(x + ox)), int(round(y + oy))
+        x0, y0 = max(cx - r - PATCH, 0), max(cy - r - PATCH, 0)
+        x1, y1 = min(cx + r + PATCH + 1, b_r.shape[1]), min(cy + r + PATCH + 1, b_r.shape[0])
+        if x1 - x0 < k + 2 or y1 - y0 < k + 2:
+            continue
+        res = cv2.matchTemplate(b_r[y0:y1, x0:x1], tpl, cv2.TM_CCOEFF_NORMED)
+        _, val, _, (ix, iy) = cv2.minMaxLoc(res)
+        if val < MIN_NCC:
+            continue
+        fx, fy = _subpixel(res, ix, iy)
+        px, py = x0 + ix + fx + PATCH, y0 + iy + fy + PATCH
+        if mb_r[int(round(py)), int(round(px))] < 0.5:
+            continue
+        # full-resolution positions (reduced pixel k covers [k f, (k + 1) f) of its crop)
+        src.append((ax0 + (x + 0.5) * f - 0.5, ay0 + (y + 0.5) * f - 0.5))
+        dst.append((sx0 + (px + 0.5) * f - 0.5, sy0 + (py + 0.5) * f - 0.5))
+    if len(src) < MIN_MATCHES:
+        return None
+    p, q = np.asarray(src, np.float64), np.asarray(dst, np.float64)
+    centre, scale = blob.centroid, max(side / 2.0, 1.0)
+    coef, inl = _robust_fit(_basis(p[:, 0], p[:, 1], centre, scale), q - p, float(f))
+    if np.count_nonzero(inl) < max(MIN_MATCHES, MIN_INLIERS * len(src)):
+        return None
+    d = (q - p)[inl]
+    lo, hi = d.min(axis=0), d.max(axis=0)
+    margin = EXTRAPOLATE * (hi - lo) + 2 * f
+    return SmoothStart(coef, centre, scale, int(np.count_nonzero(inl)),
+                       (lo - margin).astype(np.float32), (hi + margin).astype(np.float32))

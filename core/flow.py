@@ -27,7 +27,7 @@ import numpy as np
 from .errors import LocusError
 from .segment import display_gray
 
-__all__ = ["FLOW_METHODS", "refine_field", "compute_flow", "to_gray8", "warp_backward"]
+__all__ = ["FLOW_METHODS", "refine_field", "compute_flow", "to_gray8", "warp_backward", "local_error"]
 
 #: refining flows: 'dis' (DIS medium preset, the default: lowest end-point error and best
 #: motion-region PSNR on the benchmark's Cycles scenes), 'dis_fast' (DIS fast preset), 'pcaflow',
@@ -116,6 +116,22 @@ def warp_backward(image: np.ndarray, field: np.ndarray,
 #: side, in pixels, of the box over which the photometric error decides whether a correction
 #: is kept (refine_field's keep_better)
 GUARD_WINDOW = 7
+
+
+def local_error(a8: np.ndarray, b8: np.ndarray, field: np.ndarray,
+                box: Tuple[slice, slice], window: int = GUARD_WINDOW) -> np.ndarray:
+    """Photometric error of ``field`` (a -> b, pixels) on ``box`` of frame a: the absolute
+    difference of 8-bit gray between a and b sampled (bilinear) where the field points,
+    box-filtered over ``window`` px. float32 of the box's shape."""
+    ys, xs = box
+    gx, gy = _grid(ys.stop - ys.start, xs.stop - xs.start)
+    gx += xs.start
+    gy += ys.start
+    sub = field[box]
+    wb = cv2.remap(b8, gx + sub[..., 0], gy + sub[..., 1], cv2.INTER_LINEAR,
+                   borderMode=cv2.BORDER_REPLICATE)
+    e = cv2.absdiff(np.ascontiguousarray(a8[box]), wb).astype(np.float32)
+    return cv2.boxFilter(e, -1, (window, window))
 
 
 def refine_field(frame_a: np.ndarray, frame_b: np.ndarray, init: np.ndarray,

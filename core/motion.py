@@ -3,13 +3,15 @@
 Pipeline per ordered pair (a, b): blobs of both masks (:func:`core.segment.find_blobs`), rigid
 blob tracking by NCC (:func:`core.track.track_blobs`), the per-pixel map V of the blob motions
 (:func:`core.track.blob_field`), then the optical-flow correction of V
-(:func:`core.flow.refine_field`). The result is at a's pixels, **position in b minus position in
-a**, pixels, x right / y down, zero outside mask_a. Forward fields are estimate_motion(i, i+1),
-backward fields estimate_motion(i, i-1).
+(:func:`core.flow.refine_field`); blobs no rigid motion explains start their flow from where
+their silhouette went (:mod:`core.coarse`). The result is at a's pixels, **position in b minus
+position in a**, pixels, x right / y down, zero outside mask_a. Forward fields are
+estimate_motion(i, i+1), backward fields estimate_motion(i, i-1).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import List, Mapping, Optional, Sequence, Tuple
 
@@ -17,7 +19,8 @@ import cv2
 import numpy as np
 
 from .errors import LocusError
-from .flow import refine_field, to_gray8
+from .coarse import SmoothStart
+from .flow import local_error, refine_field, to_gray8
 from .segment import Blob, display_gray, find_blobs
 from .settings import EstimateSettings
 from .objects import PARTIAL, distinct, explained_share, fit_merged, group_motions, invert
@@ -39,8 +42,9 @@ class PairMotion:
     blobs: per-blob results of the tracker (for reports/debugging): list of
         core.track.BlobMotion.
     unexplained: labels (in a's label image) of tracked blobs that neither a rigid match nor
-        the reverse tracking explains: their field is the flow's guess alone (typically an
-        object leaving the frame, or vanishing, between a and b).
+        the reverse tracking explains: their field is the flow's, started from where their
+        silhouette went if it was found in b (a walker, a rolling ball), else from zero
+        (typically an object leaving the frame, or vanishing, between a and b).
     rigid: every rigid motion a -> b the pair used (the matched blobs', and those fitted to
         merged blobs), for the neighbouring pairs to try (``estimate_motion(..., carry=)``).
     guessed: bool (H, W) or None: pixels of merged blobs that no motion explains (the part of
@@ -154,6 +158,13 @@ def _roi(mask: Optional[np.ndarray], margin: int, blobs: Optional[list] = None,
     return x0, y0, x1 - x0, y1 - y0
 
 
+#: a blob started from its silhouette's motion keeps the flow from zero instead when that
+#: one's photometric error over the blob (:func:`core.flow.local_error`, mean) is below this
+#: share of the started one's (clearly better: a merged blob of two objects moving apart).
+#: Measured on the benchmark (mean EPE): the overlap scene's merged cards 10.3 px (never) ->
+#: 9.3 px (0.7 or 1.0); 1.0 costs the figure 5.42 -> 5.50 px and thin 7.62 -> 7.94 px
+PLAIN_BETTER = 0.7
+
 #: share of an unmatched blob that the reverse tracking must explain for the blob to count as
 #: explained (then the background is held during the flow correction)
 REVERSE_COVER = 0.9
@@ -203,19 +214,40 @@ def _reverse_fill(init: np.ndarray, box: tuple, grown: np.ndarray, unmatched: li
     return covered
 
 
-def _coarse_motions(labels: List[int], labels_a: np.ndarray, blobs_a: List[Blob],
-                    mask_b: np.ndarray) -> List[BlobMotion]:
-    """Translation-only motions of the blobs ``labels`` that no rigid motion explains: where
-    their silhouettes went (:func:`core.coarse.silhouette_shift`, at least MIN_OVERLAP), the
-    start of their flow. Full-frame coordinates; blobs not found in b are left out."""
-    from .coarse import MIN_OVERLAP, silhouette_shift
+def _coarse_motions(labels: List[int], a: FrameData, mask_b: np.ndarray, gray_b: np.ndarray
+                    ) -> List[Tuple[BlobMotion, Optional[SmoothStart]]]:
+    """Where the flow of the blobs ``labels`` (that no rigid motion explains) starts: the
+    translation of their silhouette (:func:`core.coarse.silhouette_shift`, at least
+    MIN_OVERLAP; blobs not found in b are left out), and, where it explains the blob better
+    than that translation (lower mean gray difference to b sampled where it points), the
+    smooth field fitted to the blob's texture matches (:func:`core.coarse.texture_start`;
+    None where there is none or it does no better)."""
+    from .coarse import MIN_OVERLAP, silhouette_shift, texture_start
     out = []
-    for blob in blobs_a:
+    for blob in a.blobs:
         if blob.label not in labels:
             continue
-        s = silhouette_shift(labels_a, blob, mask_b)
-        if s is not None and s.score >= MIN_OVERLAP:
-            out.append(BlobMotion(blob.label, 0.0, s.translation, blob.centroid, s.score, True))
+        s = silhouette_shift(a.labels, blob, mask_b)
+        if s is None or s.score < MIN_OVERLAP:
+            continue
+        m = BlobMotion(blob.label, 0.0, s.translation, blob.centroid, s.score, True)
+        smooth = texture_start(a.gray, gray_b, a.labels, blob, mask_b, s.translation)
+        start = None
+        if smooth is not None:
+            bx, by, bw, bh = blob.bbox
+            ys, xs = np.mgrid[by:by + bh, bx:bx + bw].astype(np.float32)
+            inside = a.labels[by:by + bh, bx:bx + bw] == blob.label
+            field = smooth.at(xs, ys)
+            flat = np.empty_like(field)
+            flat[...] = s.translation
+
+            def err(v: np.ndarray) -> float:
+                got = cv2.remap(gray_b, xs + v[..., 0], ys + v[..., 1], cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_REPLICATE)
+                return float(np.abs(got - a.gray[by:by + bh, bx:bx + bw])[inside].mean())
+            if err(field) < err(flat):
+                start = smooth
+        out.append((m, start))
     return out
 
 
@@ -336,6 +368,67 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
     return fitted
 
 
+def _fill_starts(init: np.ndarray, box: tuple, grown: np.ndarray, matched: List[BlobMotion],
+                 starts: List[Tuple[BlobMotion, Optional[SmoothStart]]], blobs: List[Blob],
+                 mask_b: np.ndarray) -> np.ndarray:
+    """The start of the flow beyond the blobs' grown pixels, and of the started blobs: every
+    blob's motion (``matched``: rigid, box coordinates; and the started blobs' translations)
+    reaches where b's mask lands when taken back by it (:func:`_extend`); a started blob's
+    pixels that nothing filled take its smooth start, or its translation. Fills ``init`` in
+    place; returns the moved-back mask of b (box coordinates)."""
+    y0, x0 = box[0].start, box[1].start
+    moves = matched + [replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0))
+                       for m, _ in starts]
+    boxed = [replace(b, bbox=(b.bbox[0] - x0, b.bbox[1] - y0) + tuple(b.bbox[2:])) for b in blobs]
+    ext, back = _extend(grown, moves, boxed, mask_b[box])
+    sub = init[box]
+    wider = ext != grown
+    sub[wider] = blob_field(np.where(wider, ext, 0), moves)[wider]
+    for m, start in starts:
+        fill = (ext == m.label) & ~sub.any(axis=-1)
+        if start is None:
+            sub[fill] = m.translation
+        else:
+            fy, fx = np.nonzero(fill)
+            sub[fy, fx] = start.at(fx + np.float32(x0), fy + np.float32(y0))
+    return back
+
+
+def _prefer_plain(init: np.ndarray, plain: np.ndarray, a8: np.ndarray, b8: np.ndarray,
+                  box: tuple, labels_a: np.ndarray, grown: np.ndarray, started: set) -> None:
+    """A started blob takes the flow from zero (``plain``) instead of its started flow
+    (``init``) when that one matches b clearly better over the blob's pixels (mean
+    :func:`core.flow.local_error` below PLAIN_BETTER of the started one's). In place."""
+    e_plain, e_start = local_error(a8, b8, plain, box), local_error(a8, b8, init, box)
+    la = labels_a[box]
+    better = np.zeros(grown.shape, bool)
+    for lab in started:
+        sel = la == lab
+        if sel.any() and float(e_plain[sel].mean()) < PLAIN_BETTER * float(e_start[sel].mean()):
+            better |= grown == lab
+    sub = init[box]
+    sub[better] = plain[box][better]
+
+
+def _started_roi(blobs: List[Blob], coarse: List[BlobMotion], shape: tuple) -> tuple:
+    """(x, y, w, h): the boxes of the started blobs and of where their silhouettes went,
+    grown by ROI_MARGIN and clipped to the frame (where their flow from zero is computed)."""
+    shift = {m.label: m.translation for m in coarse}
+    xa = ya = float("inf")
+    xb = yb = float("-inf")
+    for b in blobs:
+        if b.label not in shift:
+            continue
+        x, y, bw, bh = b.bbox
+        tx, ty = shift[b.label]
+        xa, ya = min(xa, x, x + tx), min(ya, y, y + ty)
+        xb, yb = max(xb, x + bw, x + bw + tx), max(yb, y + bh, y + bh + ty)
+    x0, y0 = max(int(xa) - ROI_MARGIN, 0), max(int(ya) - ROI_MARGIN, 0)
+    x1 = min(int(math.ceil(xb)) + ROI_MARGIN, shape[1])
+    y1 = min(int(math.ceil(yb)) + ROI_MARGIN, shape[0])
+    return x0, y0, x1 - x0, y1 - y0
+
+
 def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
                     mask_b: np.ndarray, settings: EstimateSettings, *,
                     prep_a: Optional[FrameData] = None,
@@ -350,9 +443,12 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
 
     Blobs without a convincing match (two objects merged into one blob, say) are explained from
     the other side when possible: b's blobs are tracked into a and each such pixel takes the
-    inverse motion of the b-blob whose moved footprint covers it. What is still unexplained
-    gets V = 0 and is left to the flow alone (the flow is then computed over the box around both
-    masks, without holding the background). Only the box
+    inverse motion of the b-blob whose moved footprint covers it. What is still unexplained (a
+    walker, cloth, a rolling ball) starts its flow from where its silhouette went, or from a
+    smooth field fitted to its texture's matches (:mod:`core.coarse`), and keeps the flow from
+    zero instead where that one matches b clearly better (PLAIN_BETTER); a blob not found in b
+    gets V = 0 and is left to the flow alone (the flow is then computed over the box around
+    both masks, without holding the background). Only the box
     around both masks is converted to gray and flowed, so the cost follows the moving area.
     Returns a :class:`PairMotion` whose field is zero outside mask_a.
 
@@ -425,25 +521,16 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     unexplained = [lab for lab in unmatched if lab not in covered]
     # what no rigid motion explains starts the flow from where its silhouette went; every
     # blob's flow may reach where b's mask lands when taken back by the blob's motion
-    coarse = (_coarse_motions(unexplained, labels_a, blobs_a, mask_b)
+    starts = (_coarse_motions(unexplained, fa, mask_b, gray_b)
               if unexplained and blobs_b and settings.flow != "none" else [])
+    coarse = [m for m, _ in starts]
     started = {m.label for m in coarse}
     explained = all(lab in started for lab in unexplained)
     if len(tracked) < len(blobs_a):
         explained = False
-    back = None
-    if settings.flow != "none" and motions:
-        moves = [m for m in local if m.matched] + [
-            replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in coarse]
-        boxed = [replace(b, bbox=(b.bbox[0] - x0, b.bbox[1] - y0) + tuple(b.bbox[2:]))
-                 for b in blobs_a]
-        ext, back = _extend(grown, moves, boxed, mask_b[box])
-        sub = init[box]
-        wider = ext != grown
-        sub[wider] = blob_field(np.where(wider, ext, 0), moves)[wider]
-        for m in coarse:
-            fill = (ext == m.label) & ~sub.any(axis=-1)
-            sub[fill] = m.translation
+    plain = init.copy() if starts else None  # no start: the flow from zero, as a fallback
+    back = (_fill_starts(init, box, grown, [m for m in local if m.matched], starts, blobs_a,
+                         mask_b) if settings.flow != "none" and motions else None)
     if settings.flow != "none":
         if motions and explained:
             near = mask_a.copy()
@@ -453,9 +540,15 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
         else:
             roi = (x0, y0, bw, bh)
             hold = None
-        init = refine_field(to_gray8(gray_a) if g8_a is None else g8_a,
-                            to_gray8(gray_b) if g8_b is None else g8_b, init, settings.flow,
-                            roi=roi, hold=hold)
+        a8 = to_gray8(gray_a) if g8_a is None else g8_a
+        b8 = to_gray8(gray_b) if g8_b is None else g8_b
+        init = refine_field(a8, b8, init, settings.flow, roi=roi, hold=hold)
+        if plain is not None:
+            # a start from one motion misleads the flow where the blob holds several (two
+            # objects merged): the flow from zero may do better there
+            plain = refine_field(a8, b8, plain, settings.flow,
+                                 roi=_started_roi(blobs_a, coarse, (h, w)))
+            _prefer_plain(init, plain, a8, b8, box, labels_a, grown, started)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
     rigid = [m for m in motions if m.matched] + fitted
     by_label = {bl.label: bl for bl in blobs_a}

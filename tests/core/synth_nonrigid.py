@@ -87,7 +87,7 @@ class RollingBall:
         return self.masks[i] & (qz > 0.2 * self.radius) & (pz > 0.2 * self.radius)
 
 
-def rolling_ball(speed: float = 34.0, radius: float = 42.0, n: int = 3, seed: int = 5
+def rolling_ball(speed: float = 32.0, radius: float = 70.0, n: int = 3, seed: int = 5
                  ) -> RollingBall:
     """A textured ball rolling right ``speed`` px/frame (see :class:`RollingBall`), lit from
     the upper left (its shading moves with the silhouette, not with the texture)."""
@@ -186,3 +186,94 @@ def bending_sheet(step: float = 40.0, n: int = 3, seed: int = 7) -> BendingSheet
         shot.frames.append(srgb_to_linear(srgb))
         shot.masks.append(al[..., 0] > 0.5)
     return shot
+
+
+@dataclass
+class Walker:
+    """A walker made of rigid textured parts (torso, head, two arms, two legs) drawn back to
+    front: the torso travels while the limbs swing about shoulders and hips, so the silhouette
+    changes shape from frame to frame and no single rigid motion fits it. ``placements[k][p]``
+    is the 3x3 map from part p's texture to the image in frame k; ``visible[k]`` the part
+    (index, -1 for none) seen at each pixel."""
+
+    frames: List[np.ndarray]
+    plate: np.ndarray
+    masks: List[np.ndarray]
+    placements: List[List[np.ndarray]]
+    visible: List[np.ndarray]
+
+    def true_field(self, i: int, j: int) -> np.ndarray:
+        ys, xs = np.mgrid[0:H, 0:W].astype(np.float64)
+        f = np.zeros((H, W, 2), np.float32)
+        for p in range(len(self.placements[i])):
+            sel = self.visible[i] == p
+            m = self.placements[j][p] @ np.linalg.inv(self.placements[i][p])
+            f[sel, 0] = (m[0, 0] * xs[sel] + m[0, 1] * ys[sel] + m[0, 2] - xs[sel])
+            f[sel, 1] = (m[1, 0] * xs[sel] + m[1, 1] * ys[sel] + m[1, 2] - ys[sel])
+        f[~self.masks[i]] = 0.0
+        return f
+
+    def seen(self, i: int, j: int) -> np.ndarray:
+        """Pixels of frame i whose part frame j shows where the part takes them."""
+        ys, xs = np.nonzero(self.masks[i])
+        f = self.true_field(i, j)
+        tx = np.rint(xs + f[ys, xs, 0]).astype(int)
+        ty = np.rint(ys + f[ys, xs, 1]).astype(int)
+        ok = (tx >= 0) & (tx < W) & (ty >= 0) & (ty < H)
+        out = np.zeros((H, W), bool)
+        hit = np.zeros(xs.shape, bool)
+        hit[ok] = self.visible[j][ty[ok], tx[ok]] == self.visible[i][ys[ok], xs[ok]]
+        out[ys[hit], xs[hit]] = True
+        return out & self.masks[i]
+
+
+def walker(step: float = 30.0, n: int = 3, seed: int = 11) -> Walker:
+    """A walker ~120 px tall moving right ``step`` px/frame, bobbing 3 px, legs and arms
+    swinging +-0.45 rad about hips and shoulders with a phase step of 1.2 rad/frame (the feet
+    move up to ~20 px/frame relative to the body)."""
+    bg = _backdrop(seed)
+    rng = np.random.default_rng(seed)
+    # parts: (w, h) px, pivot in the part (x, y), pivot in the body frame, swing sign, depth
+    parts = [("arm_back", (10, 44), (5, 4), (0, 4), -1.0),
+             ("leg_back", (12, 52), (6, 4), (-2, 58), 1.0),
+             ("torso", (30, 60), (15, 0), (0, 0), 0.0),
+             ("head", (22, 22), (11, 22), (0, 0), 0.0),
+             ("leg_front", (12, 52), (6, 4), (2, 58), -1.0),
+             ("arm_front", (10, 44), (5, 4), (0, 4), 1.0)]
+    tints = [(0.7, 0.85, 1.0), (0.75, 0.9, 1.0), (1.0, 0.8, 0.55), (1.0, 0.9, 0.8),
+             (0.75, 0.9, 1.0), (0.7, 0.85, 1.0)]
+    tex = [colour(texture(hp, wp, int(rng.integers(1000)), 0.55, 0.98), t)
+           for (_, (wp, hp), _, _, _), t in zip(parts, tints)]
+    frames, masks, placements, visible = [], [], [], []
+    for k in range(n):
+        body = np.array([[1.0, 0.0, 60.0 + k * step], [0.0, 1.0, 70.0 + 3.0 * math.sin(2.0 * k)],
+                         [0.0, 0.0, 1.0]])
+        phase = 0.45 * math.sin(1.2 * k + 0.4)
+        img = bg.copy()
+        vis = np.full((H, W), -1, np.int32)
+        cover = np.zeros((H, W), np.float32)
+        pl = []
+        for p, ((name, (wp, hp), (px, py), (bx, by), sgn), t) in enumerate(zip(parts, tex)):
+            ang = sgn * phase
+            c, s = math.cos(ang), math.sin(ang)
+            # part texture -> body: rotate about the part's pivot, put the pivot at (bx, by)
+            local = np.array([[c, -s, bx - (c * px - s * py)], [s, c, by - (s * px + c * py)],
+                              [0.0, 0.0, 1.0]])
+            a = body @ local
+            pl.append(a)
+            m23 = a[:2]
+            o = cv2.warpAffine(t, m23, (W, H), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
+            src = np.zeros((hp + 2, wp + 2), np.float32)
+            src[1:-1, 1:-1] = 1.0
+            shift = np.array([[1.0, 0.0, -1.0], [0.0, 1.0, -1.0], [0.0, 0.0, 1.0]])
+            al = cv2.warpAffine(src, (a @ shift)[:2], (W, H), flags=cv2.INTER_LINEAR,
+                                borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+            img = al[..., None] * o + (1.0 - al[..., None]) * img
+            vis[al > 0.5] = p
+            cover = np.maximum(cover, al)
+        frames.append(srgb_to_linear(img))
+        masks.append(cover > 0.5)
+        placements.append(pl)
+        visible.append(vis)
+    return Walker(frames, srgb_to_linear(bg), masks, placements, visible)
