@@ -1,6 +1,6 @@
 """The motion cache, between the analysis (stages 1-4) and the smear (stage 5).
 
-Each analysed frame's moving mask and forward / backward fields are stored on disk so that a new
+Each analysed frame's moving mask (with its cast shadows marked) and forward / backward fields are stored on disk so that a new
 shutter, interpolation, comet weighting or fill re-renders without re-estimating motion. A cache
 is named by a *key* (the frames' signature + the estimation settings' key): data saved under one
 key is never loaded under another. See docs/motion-cache.md for the layout.
@@ -25,7 +25,7 @@ from .files import write_bytes_atomic
 
 #: the layout and meaning of the cached motion: raised whenever the estimator would cache
 #: different motion for the same frames and settings, so that older caches re-estimate
-CACHE_VERSION = 8
+CACHE_VERSION = 9
 MANIFEST = "locus-cache.json"
 #: name of the motion cache folder inside an output folder when no cache folder is given
 DEFAULT_FOLDER = ".locus-cache"
@@ -67,6 +67,11 @@ class FrameMotion:
     #: (:mod:`core.confidence`; the fields are already limited by it), 1 outside the mask;
     #: None if not known. Stored to 1/255.
     confidence: Optional[np.ndarray] = None
+    #: (H, W) bool: the pixels of ``mask`` that are a cast shadow (``core.shadow``), found at
+    #: analysis; ``forward`` / ``backward`` hold the shadow's own motion there (each region
+    #: tracked on its own) and the objects' motion elsewhere. None: not looked for (a motion
+    #: made elsewhere); all False: the analysis found none.
+    shadow: Optional[np.ndarray] = None
 
     def resized(self, size: Tuple[int, int]) -> "FrameMotion":
         """This motion at ``size`` = (w, h) pixels: masks and fields by nearest, vectors and
@@ -103,8 +108,12 @@ class FrameMotion:
         if self.confidence is not None:
             conf = cv2.resize(np.asarray(self.confidence, np.float32), (w, h),
                               interpolation=cv2.INTER_NEAREST)
+        shadow = None
+        if self.shadow is not None:
+            shadow = (cv2.resize(np.asarray(self.shadow, np.uint8), (w, h),
+                                 interpolation=cv2.INTER_NEAREST) > 0) & mask
         return FrameMotion(mask, fld(self.forward), fld(self.backward), beyond, nbm,
-                           self.cadence, cam, conf)
+                           self.cadence, cam, conf, shadow)
 
 
 def _atomic_save_npz(path: Path, **arrays) -> None:
@@ -219,6 +228,8 @@ class MotionCache:
         if motion.confidence is not None:
             conf = np.asarray(motion.confidence, np.float32).ravel()[flat]
             arrays["confidence"] = np.rint(np.clip(conf, 0.0, 1.0) * 255.0).astype(np.uint8)
+        if motion.shadow is not None:   # at the mask's pixels, bit-packed
+            arrays["shadow"] = np.packbits(np.asarray(motion.shadow, bool).ravel()[flat])
         _atomic_save_npz(self._path(index), **arrays)
         self.stats["saves"] += 1
 
@@ -252,6 +263,11 @@ class MotionCache:
                     conf = np.ones(h * w, np.float32)
                     conf[flat] = z["confidence"].astype(np.float32) / np.float32(255.0)
                     conf = conf.reshape(h, w)
+                shadow = None
+                if "shadow" in z.files:
+                    shadow = np.zeros(h * w, bool)
+                    shadow[flat] = np.unpackbits(z["shadow"], count=int(flat.sum())).astype(bool)
+                    shadow = shadow.reshape(h, w)
         except FileNotFoundError:
             raise LocusError(f"frame index {index} is not in the motion cache {self.root}; run analyze first") from None
         except (OSError, ValueError, KeyError) as exc:
@@ -259,7 +275,7 @@ class MotionCache:
         self.stats["loads"] += 1
         return FrameMotion(flat.reshape(h, w), fields["forward"], fields["backward"],
                            beyond or None, nbm if any(m is not None for m in nbm) else None, cad,
-                           cam, conf)
+                           cam, conf, shadow)
 
     def load_cadence(self, index: int) -> Optional[FrameCadence]:
         """Only the hold detection's finding of frame ``index`` (None if not cached or found

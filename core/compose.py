@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import replace
-from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Dict, Optional, Sequence, Tuple, Union
 
 import cv2
 import numpy as np
@@ -30,7 +30,7 @@ from .shadow import shadow_layers
 from .smear import Exposure, smear
 
 __all__ = ["premultiply", "unpremultiply", "match_channels", "build_fill", "ForegroundMask",
-           "foreground_mask", "smear_frame", "shadow_neighbours", "resize_to", "render_inputs",
+           "foreground_mask", "smear_frame", "resize_to", "render_inputs",
            "Neighbour"]
 
 #: (frame, moving mask) of a neighbour frame, or None where it is unknown
@@ -148,9 +148,11 @@ def smear_frame(frame: np.ndarray, motion: FrameMotion, plate: Optional[np.ndarr
                 match_exposure_to_frame: bool = True) -> np.ndarray:
     """One blurred frame ((H,W,C) float32 linear, straight alpha) from its cached motion.
 
-    neighbours: with ``rnd.shadows`` only, ((frame, mask) of i-1, (frame, mask) of i+1), each
-    None where unknown (see :func:`shadow_neighbours`), or a zero-argument callable returning
-    them, called only if the frame has a shadow: shadows are tracked into them.
+    neighbours: with ``rnd.shadows`` and a motion whose cast shadows the analysis did not find
+    (``motion.shadow`` None: made from true vectors, say) only: ((frame, mask) of i-1,
+    (frame, mask) of i+1), each None where unknown, or a zero-argument callable returning
+    them, called only if the frame has a shadow: its shadows are found and tracked into them
+    (:func:`core.shadow.shadow_layers`). A cached motion carries its shadows and their motion.
     The object's extent past the frame edges comes with the motion (``motion.beyond``).
     window: (u0, u1) frames, an exposure not centred on the frame (:mod:`core.retime`);
     cast shadows are then smeared like any moving pixel and comet weighting is not applied.
@@ -197,32 +199,6 @@ def smear_frame(frame: np.ndarray, motion: FrameMotion, plate: Optional[np.ndarr
                 exposure, fg_mask,
                 overwrite_fill=pfill is not frame)  # a fill built here is ours to reuse
     return unpremultiply(np.asarray(out, np.float32))
-
-
-def shadow_neighbours(seq: FrameSequence, motion: FrameMotion, index: int, scale: float = 1.0,
-                      read: Optional[Callable[[int], np.ndarray]] = None
-                      ) -> Tuple[Neighbour, Neighbour]:
-    """((frame, mask) of index-1, (frame, mask) of index+1) for the shadow tracking of
-    :func:`smear_frame`, at ``scale`` (frame by area); None for a neighbour outside the sequence.
-    The masks are the ones frame ``index``'s analysis found (``motion.neighbour_masks``, at
-    the resolution of ``motion``), so a frame renders alike whether or not its neighbours are
-    analysed too. A frame with holds (``motion.cadence``: its pose or one of its objects
-    shown for more than one frame) gets None on both sides: the adjacent frames repeat a pose,
-    and its shadows move with their region's cached velocity. ``read(j)``: full-size frame j,
-    for a caller that holds it (default ``seq.read``)."""
-    stored = motion.neighbour_masks or (None, None)
-    cad = motion.cadence
-    if cad is not None and (cad.run[1] != 1 or any(o != 1 for o in cad.objects)
-                            or cad.intervals != (1.0, 1.0)):
-        stored = (None, None)
-    out: List[Neighbour] = []
-    for j, mask in zip((index - 1, index + 1), stored):
-        if mask is None or not (0 <= j < len(seq)):
-            out.append(None)
-            continue
-        fr = read(j) if read else seq.read(j)
-        out.append((resize_to(fr, scale) if scale != 1.0 else fr, mask))
-    return out[0], out[1]
 
 
 def resize_to(img: np.ndarray, scale: float) -> np.ndarray:

@@ -22,8 +22,7 @@ import numpy as np
 
 from .cache import FrameMotion, MotionCache, default_cache_dir
 from .coherence import opposite_prior
-from .compose import (ForegroundMask, foreground_mask, match_channels, render_inputs,
-                      shadow_neighbours, smear_frame)
+from .compose import ForegroundMask, foreground_mask, match_channels, render_inputs, smear_frame
 from .edges import beyond_at_analysis
 from .errors import Cancelled, LocusError
 from .files import top_missing
@@ -31,7 +30,8 @@ from .frames_io import (FrameSequence, PathLike, check_output_location, file_dig
                         open_sequence, write_image)
 from .motion import PairMotion, estimate_motion, frame_data, mirror_unexplained
 from .objects import carried, carry, invert, news, scaled
-from .plate import load_plate, shot_noise
+from .plate import load_plate, match_exposure, shot_noise
+from .shadow import separate_shadows, track_shadows
 from .progress import Progress, as_progress
 from .segment import auto_threshold, display_rgb, segment_frame
 from .shots import ShotPlates, clip_camera
@@ -107,6 +107,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                                                    list(shots.track.shots[k].frames()))
         return thresholds[k]
     window: Dict[int, Tuple[np.ndarray, np.ndarray, object]] = {}
+    shadows: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}   # (shadow, its layer) of window's frames
     displays: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
     frame_disp: Dict[int, np.ndarray] = {}
 
@@ -129,8 +130,15 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             m = np.asarray(segment_frame(rgb, plate_rgb, threshold_of(j),
                                          min_area=int(est.min_blob_area), frame_display=disp,
                                          plate_display=plate_disp), bool)
+            # cast shadows apart: the objects are tracked without them (core.shadow)
+            if m.any():
+                obj, sh, dark = separate_shadows(rgb, match_exposure(plate_rgb, rgb, m), m,
+                                                 int(est.min_blob_area))
+            else:
+                obj, sh, dark = m, m, None
+            shadows[j] = (sh, dark)
             # the frame's gray and blobs, shared by its forward and backward pairs
-            window[j] = (rgb, m, frame_data(rgb, m, disp))
+            window[j] = (rgb, obj, frame_data(rgb, obj, disp))
         return window[j]
 
     # Objects merged into one blob at frame i are fitted with the objects' motions from the
@@ -225,6 +233,35 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                                     prv, threshold_of(i))
         return replace(m, forward=f, backward=b, confidence=conf)
 
+    def with_shadows(i: int, m: FrameMotion) -> FrameMotion:
+        # frame i's shadows back into its mask, each region tracked on its own into the
+        # neighbour frames (across a hold it moves with its caster: the neighbours repeat a pose)
+        get(i)
+        sh, dark = shadows[i]
+        if not sh.any():
+            return replace(m, shadow=sh, neighbour_masks=None)
+        cad = m.cadence
+        on_ones = cad is None or (cad.run[1] == 1 and all(o == 1 for o in cad.objects)
+                                  and cad.intervals == (1.0, 1.0))
+
+        def layer(j: int, fld: Optional[np.ndarray]) -> Optional[np.ndarray]:
+            if fld is None or not on_ones or not shots.same_shot(i, j):
+                return None
+            get(j)
+            return shadows[j][1]
+        f, b = track_shadows(sh, dark, m.mask, m.forward, m.backward,
+                             layer(i + 1, m.forward), layer(i - 1, m.backward))
+        out = []
+        for fld, sfld in ((m.forward, f), (m.backward, b)):
+            if fld is not None and sfld is not None:
+                fld = np.where(sh[..., None], sfld, fld).astype(np.float32)
+            out.append(fld)
+        conf = m.confidence
+        if conf is not None:
+            conf = np.where(sh, np.float32(1.0), conf).astype(np.float32)
+        return replace(m, mask=m.mask | sh, forward=out[0], backward=out[1], shadow=sh,
+                       confidence=conf, neighbour_masks=None)
+
     poses: Dict[int, object] = {}   # with holds: each shot's, on its own frames
 
     def shot_camera(shot, k: int, j: int) -> np.ndarray:
@@ -255,8 +292,9 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         for j in [j for j in window if j < lo or j > hi]:
             del window[j]
             frame_disp.pop(j, None)
+            shadows.pop(j, None)
         if est.holds:
-            cache.save(i, trusted(i, replace(pf(i - a), camera=shots.camera(i))))
+            cache.save(i, with_shadows(i, trusted(i, replace(pf(i - a), camera=shots.camera(i)))))
             prog.update("analyze", done, len(todo))
             continue
         _, mask, prep = get(i)
@@ -270,7 +308,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         m_next = get(i + 1)[1] if shots.same_shot(i, i + 1) and mask.any() else None
         beyond = beyond_at_analysis(mask, f, b, m_prev, m_next)  # None off the frame edge
         nbm = (m_prev, m_next) if (m_prev is not None or m_next is not None) else None
-        cache.save(i, trusted(i, FrameMotion(mask, f, b, beyond, nbm, camera=shots.camera(i))))
+        cache.save(i, with_shadows(i, trusted(i, FrameMotion(mask, f, b, beyond, nbm,
+                                                             camera=shots.camera(i)))))
         prog.update("analyze", done, len(todo))
     return cache
 
@@ -294,7 +333,6 @@ def render(seq: FrameSequence, cache: MotionCache, rnd: RenderSettings, out_dir:
     out.mkdir(parents=True, exist_ok=True)
     written: List[Path] = []
     prog.update("render", 0, len(idx))
-    held: Dict[int, Tuple[np.ndarray, Optional[FrameMotion]]] = {}  # with shadows: i-1..i+1, each read once
     # I/O overlaps the smear (file decoding and encoding release the GIL, the smear's
     # accumulation holds it): one thread reads ahead (every read goes through it, so a movie is
     # read by one thread only), one writes behind; at most one frame of each is in flight.
@@ -303,28 +341,18 @@ def render(seq: FrameSequence, cache: MotionCache, rnd: RenderSettings, out_dir:
     ahead: Dict[int, Future] = {}
     pending: Optional[Future] = None
 
-    def load(j: int) -> Tuple[np.ndarray, Optional[FrameMotion]]:
-        # a shadow's neighbour outside the analysed frames is read for its pixels only
-        return seq.read(j), (cache.load(j) if cache.has(j) else None)
-
-    def get(j: int) -> Tuple[np.ndarray, FrameMotion]:
-        if j not in held:
-            fut = ahead.pop(j, None) or reader.submit(load, j)
-            held[j] = fut.result()
-        return held[j]
+    def load(j: int) -> Tuple[np.ndarray, FrameMotion]:
+        return seq.read(j), cache.load(j)
 
     try:
         for done, i in enumerate(idx, 1):
             prog.check()
-            for j in [j for j in held if abs(j - i) > 1 or not rnd.shadows]:
-                del held[j]
-            frame, motion = get(i)
-            if done < len(idx) and idx[done] not in held and idx[done] not in ahead:
+            frame, motion = (ahead.pop(i, None) or reader.submit(load, i)).result()
+            if done < len(idx) and idx[done] not in ahead:
                 ahead[idx[done]] = reader.submit(load, idx[done])
-            nbs = (lambda i=i, m=motion: shadow_neighbours(seq, m, i, read=lambda j: get(j)[0])
-                   ) if rnd.shadows else None
             plate = cache.frame_plate(motion) if need_plate else None   # its shot's, in its view
-            res = smear_frame(frame, motion, plate, rnd, fg.get(i) if fg else None, nbs)
+            # the cast shadows and their motion come with the cached motion
+            res = smear_frame(frame, motion, plate, rnd, fg.get(i) if fg else None)
             if pending is not None:
                 written.append(pending.result())
                 prog.update("render", done - 1, len(idx))
@@ -350,8 +378,7 @@ def render_frame(seq: FrameSequence, cache: MotionCache, index: int, rnd: Render
     :func:`core.compose.render_inputs`). Returns (h, w, C) float32 linear, straight alpha."""
     rnd.validate()
     frame, motion, plate, fgm = render_inputs(seq, cache, index, rnd, scale, frame)
-    nbs = (lambda: shadow_neighbours(seq, motion, index, scale)) if rnd.shadows else None
-    return smear_frame(frame, motion, plate, rnd, fgm, nbs)
+    return smear_frame(frame, motion, plate, rnd, fgm)
 
 
 # --------------------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ import numpy as np
 
 from .cache import FrameMotion, MotionCache
 from .frames_io import FrameSequence
-from .compose import render_inputs, resize_to, shadow_neighbours, smear_frame
+from .compose import render_inputs, resize_to, smear_frame
 from .settings import RenderSettings
 
 
@@ -38,7 +38,6 @@ class PreviewRenderer:
         self._inputs: "OrderedDict[tuple, Tuple[np.ndarray, FrameMotion, Optional[np.ndarray]]]" = OrderedDict()
         self._plates: dict = {}
         self._plate_lock = threading.Lock()
-        self._neighbours: "OrderedDict[tuple, tuple]" = OrderedDict()  # shadows only
         self._pending: Dict[tuple, Future] = {}
         self._pool: Optional[ThreadPoolExecutor] = None
         self._last: Optional[int] = None
@@ -117,18 +116,10 @@ class PreviewRenderer:
             plate = self.cache.frame_plate(motion)
             if plate is not None and scale != 1.0:
                 plate = resize_to(plate, float(scale))
-        nkey = (int(index), float(scale))
-
-        def neighbours():   # read only if the frame has a shadow, then kept
-            nbs = self._neighbours.get(nkey)
-            if nbs is None:
-                nbs = self._neighbours[nkey] = shadow_neighbours(self.seq, motion, index, scale)
-                while len(self._neighbours) > self.capacity:
-                    self._neighbours.popitem(last=False)
-            return nbs
         if self.prefetch:
             self._schedule(int(index), rnd, float(scale))
-        return smear_frame(frame, motion, plate, rnd, fgm, neighbours if rnd.shadows else None)
+        # the cast shadows and their motion come with the cached motion
+        return smear_frame(frame, motion, plate, rnd, fgm)
 
     def wait(self) -> None:
         """Let the background preparation finish (or drop what has not started)."""
@@ -145,5 +136,4 @@ class PreviewRenderer:
         self._inputs.clear()
         with self._plate_lock:
             self._plates.clear()
-        self._neighbours.clear()
         self._last = None

@@ -24,7 +24,7 @@ All images are (H, W, C) float32 linear RGB(A); only RGB is looked at.
 
 from __future__ import annotations
 
-from typing import Optional, Tuple
+from typing import Callable, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -35,7 +35,8 @@ from .settings import RenderSettings
 from .smear import Exposure, smear
 
 __all__ = ["shadow_mask", "attenuation", "darkness", "local_ncc", "match_region",
-           "shadow_motions", "region_motion", "smear_attenuation", "shadow_layers"]
+           "shadow_motions", "region_motion", "smear_attenuation", "shadow_layers",
+           "separate_shadows", "track_shadows", "ShadowLayer"]
 
 #: Side (pixels) of the square window of the local statistics (ratio, chromaticity, NCC).
 WINDOW = 7
@@ -196,26 +197,34 @@ def shadow_layers(frame: np.ndarray, plate: np.ndarray, motion: FrameMotion,
     """What a frame's shadows change in its smear: (texture mask, attenuation, under), or None
     when the frame has no shadow that moves (it is then smeared as it is).
 
-    plate: the clean plate at the frame's exposure. neighbours: (prev, next), each (frame,
-    moving mask) of frame i-1 / i+1 or None, or a zero-argument callable returning that pair
-    (called only when the frame has a shadow, so a frame without one reads no neighbour): the
-    shadow regions are tracked into them (:func:`shadow_motions`); otherwise (or without a
-    convincing match) each region moves by the median of ``motion.backward`` / ``.forward``.
+    plate: the clean plate at the frame's exposure. The shadow is ``motion.shadow`` with its
+    motion in ``motion.forward`` / ``.backward`` when the analysis found it (a cached frame:
+    nothing is searched here). A motion without it (made elsewhere, e.g. from true vectors)
+    has its shadow found here (:func:`shadow_mask`) and tracked (:func:`shadow_motions`) into
+    ``neighbours``: (prev, next), each (frame, moving mask) of frame i-1 / i+1 or None, or a
+    zero-argument callable returning that pair (called only when the frame has a shadow);
+    without them each region moves by the median of its field.
 
-    The texture mask is ``motion.mask`` without its shadow pixels (:func:`shadow_mask`): only
-    it is smeared. attenuation: (H, W) float32 the shadow's attenuation smeared over the
-    shutter of ``rnd`` (1 where unshadowed), which multiplies (RGB) the static image behind
-    the smear. under: (H, W) bool the shadow grown by 2 px outside the texture mask (the soft
-    edge the segmentation leaves out) and off the foreground: the static image is the clean
-    plate there (:func:`core.compose.smear_frame` puts it together)."""
+    The texture mask is ``motion.mask`` without its shadow pixels: only it is smeared.
+    attenuation: (H, W) float32 the shadow's attenuation smeared over the shutter of ``rnd``
+    (1 where unshadowed), which multiplies (RGB) the static image behind the smear. under:
+    (H, W) bool the shadow grown by 2 px outside the texture mask (the soft edge the
+    segmentation leaves out) and off the foreground: the static image is the clean plate there
+    (:func:`core.compose.smear_frame` puts it together)."""
     mask = np.asarray(motion.mask, bool)
-    sh = shadow_mask(frame, plate, mask)
-    if not sh.any():
-        return None
-    if callable(neighbours):
-        neighbours = neighbours()
-    prev, nxt = neighbours if neighbours else (None, None)
-    fwd, bwd = shadow_motions(frame, plate, sh, motion.forward, motion.backward, prev, nxt)
+    if motion.shadow is not None:
+        sh = np.asarray(motion.shadow, bool) & mask
+        if not sh.any():
+            return None
+        fwd, bwd = motion.forward, motion.backward
+    else:
+        sh = shadow_mask(frame, plate, mask)
+        if not sh.any():
+            return None
+        if callable(neighbours):
+            neighbours = neighbours()
+        prev, nxt = neighbours if neighbours else (None, None)
+        fwd, bwd = shadow_motions(frame, plate, sh, motion.forward, motion.backward, prev, nxt)
     if fwd is None and bwd is None:
         return None
     tex = mask & ~sh
@@ -250,83 +259,203 @@ def _window_sums(img: np.ndarray, th: int, tw: int) -> np.ndarray:
     return (ii[th:, tw:] - ii[:-th, tw:] - ii[th:, :-tw] + ii[:-th, :-tw]).astype(np.float32)
 
 
-def match_region(dark_a: np.ndarray, region: np.ndarray, dark_b: np.ndarray
-                 ) -> Tuple[Optional[Tuple[float, float]], float]:
-    """Translation (dx, dy) pixels of the shadow layer ``dark_a`` on ``region`` into
-    ``dark_b`` (position in b minus position in a) by normalised cross-correlation
-    (cv2.matchTemplate, TM_CCOEFF_NORMED) at every offset where it overlaps b's shadow, the
-    region allowed to go partly off-screen, refined to sub-pixel by a parabola; returns
-    (motion or None, score)."""
-    ys, xs = np.nonzero(region)
-    if ys.size == 0:
-        return None, 0.0
-    H, W = dark_a.shape
-    pad = MATCH_PAD
-    x0, x1 = max(xs.min() - pad, 0), min(xs.max() + pad + 1, W)
-    y0, y1 = max(ys.min() - pad, 0), min(ys.max() + pad + 1, H)
-    tpl = np.where(region[y0:y1, x0:x1], dark_a[y0:y1, x0:x1], 0.0).astype(np.float32)
+def _crop(img: np.ndarray, x0: int, y0: int, x1: int, y1: int) -> np.ndarray:
+    """float32 ``img[y0:y1, x0:x1]``, zero where the rectangle leaves the image."""
+    h, w = img.shape
+    out = np.zeros((y1 - y0, x1 - x0), np.float32)
+    ax0, ay0, ax1, ay1 = max(x0, 0), max(y0, 0), min(x1, w), min(y1, h)
+    if ax1 > ax0 and ay1 > ay0:
+        out[ay0 - y0:ay1 - y0, ax0 - x0:ax1 - x0] = img[ay0:ay1, ax0:ax1]
+    return out
+
+
+def _ncc_map(big: np.ndarray, tpl: np.ndarray) -> np.ndarray:
+    """TM_CCOEFF_NORMED of ``tpl`` over ``big``, -1 where the window of ``big`` has no
+    variance (empty, or the zero border: it correlates with nothing)."""
     th, tw = tpl.shape
-    if float(tpl.std()) <= 1e-6:
-        return None, 0.0
-    # only where b has shadow (plus a template of zeros around it) can the region match;
-    # outside the frame b is zero too, so the region may leave the frame
-    dark_b = np.asarray(dark_b, np.float32)
-    nz = (dark_b > 0).astype(np.uint8)
-    if not nz.any():
-        return None, 0.0
-    bx0, by0, bw, bh = cv2.boundingRect(nz)
-    big = cv2.copyMakeBorder(dark_b[by0:by0 + bh, bx0:bx0 + bw], th, th, tw, tw,
-                             cv2.BORDER_CONSTANT, value=0.0)
     r = cv2.matchTemplate(big, tpl, cv2.TM_CCOEFF_NORMED)
-    # windows of b without any variance (empty, or the zero border) correlate with nothing
     s1 = _window_sums(big, th, tw)
     s2 = _window_sums(big * big, th, tw)
     var = s2 / tpl.size - (s1 / tpl.size) ** 2
     r = np.where(var > 1e-6 * max(float(tpl.var()), 1e-12), r, -1.0)
-    r = np.nan_to_num(r, nan=-1.0, posinf=-1.0, neginf=-1.0).astype(np.float32)
-    _, score, _, (bx, by) = cv2.minMaxLoc(r)
-    sx, sy = _subpixel(r, bx, by)
-    # template placed at (bx, by) in ``big`` = (bx0 - tw + bx, by0 - th + by) in dark_b
-    return ((bx0 - tw + bx + sx) - x0, (by0 - th + by + sy) - y0), float(score)
+    return np.nan_to_num(r, nan=-1.0, posinf=-1.0, neginf=-1.0).astype(np.float32)
 
 
-def shadow_motions(frame: np.ndarray, plate: np.ndarray, shadow: np.ndarray,
-                   forward: Optional[np.ndarray], backward: Optional[np.ndarray],
-                   prev: Optional[Tuple[np.ndarray, np.ndarray]] = None,
-                   next: Optional[Tuple[np.ndarray, np.ndarray]] = None
-                   ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
-    """(forward, backward) (H, W, 2) float32 motion of each shadow region (zero elsewhere).
+#: Object pixels within this many pixels of a shadow region make their object the region's
+#: caster: the search for the shadow in a neighbour frame starts from the caster's motion.
+CASTER_REACH = 12
+#: Radius (pixels) of the search around a predicted motion: SEARCH_MIN + SEARCH_FRACTION x the
+#: prediction's length (a shadow moves like its caster along the ground, less when the caster
+#: moves towards the light).
+SEARCH_MIN = 8
+SEARCH_FRACTION = 0.5
+#: The search without a prediction (or when the predicted window holds no match) runs on the
+#: shadow layers reduced by up to COARSE_MAX (a template keeps at least COARSE_SIDE pixels on
+#: its shorter side), then is refined at full resolution around the coarse peak.
+COARSE_MAX = 4
+COARSE_SIDE = 12
 
-    prev / next: (frame, moving mask) of frames i-1 / i+1, or None. Each 8-connected region of
-    ``shadow`` is matched into the neighbour's shadow layer (:func:`match_region`); a side
-    without a neighbour or a convincing match (score < MATCH_MIN) takes the median of the
-    cached ``forward`` / ``backward`` over the region. When both sides matched but disagree
-    (|F + B| > CONSISTENCY * max(|F|, |B|) + 1 px: not a smooth motion; a region leaving the
-    frame matches badly on that side), the weaker match is replaced by the other one mirrored.
-    A side is None when it has neither a field nor a neighbour (the smear mirrors the other)."""
-    dark_a = darkness(frame, plate, shadow)
-    sides = []
-    for field, nb in ((forward, next), (backward, prev)):
-        fb = region_motion(shadow, field)
-        dark_b = None
-        if nb is not None:
-            dark_b = darkness(nb[0], plate, shadow_mask(nb[0], plate, nb[1]))
-        sides.append((fb, dark_b))
-    if sides[0][0] is None and sides[0][1] is None and sides[1][0] is None \
-            and sides[1][1] is None:
-        return None, None
-    out = [np.zeros(shadow.shape + (2,), np.float32) if (fb is not None or db is not None)
-           else None for fb, db in sides]
-    n, labels = cv2.connectedComponents(np.asarray(shadow, np.uint8), connectivity=8)
+
+class ShadowLayer:
+    """A neighbour frame's shadow layer (:func:`darkness`) prepared for :func:`match_region`:
+    the bounding box of its shadow and, once asked for, its block averages over f x f pixels."""
+
+    def __init__(self, dark: np.ndarray) -> None:
+        self.dark = np.asarray(dark, np.float32)
+        nz = (self.dark > 0).astype(np.uint8)
+        self.bbox: Optional[Tuple[int, int, int, int]] = \
+            tuple(int(v) for v in cv2.boundingRect(nz)) if nz.any() else None
+        self._reduced: dict = {}
+
+    def reduced(self, f: int) -> np.ndarray:
+        """The layer averaged over f x f blocks (its size rounded up; pixel (x, y) covers
+        full-resolution x*f .. x*f + f - 1)."""
+        if f == 1:
+            return self.dark
+        if f not in self._reduced:
+            h, w = self.dark.shape
+            big = cv2.copyMakeBorder(self.dark, 0, -h % f, 0, -w % f, cv2.BORDER_CONSTANT,
+                                     value=0.0)
+            self._reduced[f] = cv2.resize(big, (big.shape[1] // f, big.shape[0] // f),
+                                          interpolation=cv2.INTER_AREA)
+        return self._reduced[f]
+
+
+def _template(dark_a: np.ndarray, region: np.ndarray, x: int, y: int, align: int = 1
+              ) -> Tuple[np.ndarray, int, int]:
+    """(template, x0, y0): ``dark_a`` on ``region`` (a bool crop whose top-left pixel is (x, y)
+    in dark_a), zero elsewhere, with MATCH_PAD px of zeros around the region; its top-left
+    (x0, y0) and its size are multiples of ``align``."""
+    ys, xs = np.nonzero(region)
+    pad = MATCH_PAD
+    x0, y0 = x + int(xs.min()) - pad, y + int(ys.min()) - pad
+    x1, y1 = x + int(xs.max()) + pad + 1, y + int(ys.max()) + pad + 1
+    x0, y0 = x0 - x0 % align, y0 - y0 % align
+    x1, y1 = x1 + (-x1) % align, y1 + (-y1) % align
+    sel = np.zeros((y1 - y0, x1 - x0), bool)
+    sel[y - y0:y - y0 + region.shape[0], x - x0:x - x0 + region.shape[1]] = region
+    return np.where(sel, _crop(dark_a, x0, y0, x1, y1), np.float32(0.0)), x0, y0
+
+
+def _search_window(tpl: np.ndarray, x0: int, y0: int, layer: np.ndarray,
+                   predict: Tuple[float, float], radius: int, edge_ok: bool = False
+                   ) -> Tuple[Optional[Tuple[float, float]], float]:
+    """The template placed at (x0, y0) in frame a, matched in ``layer`` at the offsets within
+    ``radius`` px of ``predict`` (dx, dy); a peak on the window's rim (the best match may lie
+    outside) counts as none unless ``edge_ok``. Returns (offset or None, score)."""
+    th, tw = tpl.shape
+    px, py = int(round(predict[0])), int(round(predict[1]))
+    r = int(radius)
+    big = _crop(layer, x0 + px - r, y0 + py - r, x0 + px + r + tw, y0 + py + r + th)
+    res = _ncc_map(big, tpl)
+    _, score, _, (bx, by) = cv2.minMaxLoc(res)
+    if not edge_ok and (bx in (0, 2 * r) or by in (0, 2 * r)):
+        return None, float(score)
+    sx, sy = _subpixel(res, bx, by)
+    return (px - r + bx + sx, py - r + by + sy), float(score)
+
+
+def _search_everywhere(tpl: np.ndarray, x0: int, y0: int, target: ShadowLayer, f: int = 1
+                       ) -> Tuple[Optional[Tuple[float, float]], float]:
+    """The template (at (x0, y0) in frame a) matched at every offset where it overlaps the
+    target's shadow, the region allowed to go partly off-screen; with f > 1 on the layers
+    averaged over f x f blocks (x0, y0 and the template's size are multiples of f), the coarse
+    peak then refined at full resolution."""
+    if target.bbox is None:
+        return None, 0.0
+    th, tw = tpl.shape
+    tc = tpl if f == 1 else cv2.resize(tpl, (tw // f, th // f), interpolation=cv2.INTER_AREA)
+    if float(tc.std()) <= 1e-6:
+        return None, 0.0
+    lay = target.reduced(f)
+    bx0, by0, bw, bh = target.bbox
+    bx0, by0 = bx0 // f, by0 // f
+    bx1, by1 = -(-(target.bbox[0] + bw) // f), -(-(target.bbox[1] + bh) // f)
+    cth, ctw = tc.shape
+    # only where b has shadow (plus a template of zeros around it) can the region match;
+    # outside the frame b is zero too, so the region may leave the frame
+    big = _crop(lay, bx0 - ctw, by0 - cth, bx1 + ctw, by1 + cth)
+    res = _ncc_map(big, tc)
+    _, score, _, (bx, by) = cv2.minMaxLoc(res)
+    if f == 1:
+        sx, sy = _subpixel(res, bx, by)
+        return ((bx0 - tw + bx + sx) - x0, (by0 - th + by + sy) - y0), float(score)
+    # the template at (bx, by) in ``big`` = (bx0 - ctw + bx) * f in the full-size layer
+    coarse = ((bx0 - ctw + bx) * f - x0, (by0 - cth + by) * f - y0)
+    return _search_window(tpl, x0, y0, target.dark, coarse, f + 1, edge_ok=True)
+
+
+def _match(dark_a: np.ndarray, region: np.ndarray, x: int, y: int, target: ShadowLayer,
+           predict: Optional[Tuple[float, float]] = None
+           ) -> Tuple[Optional[Tuple[float, float]], float]:
+    """:func:`match_region` of a region given as a bool crop whose top-left is (x, y)."""
+    if target.bbox is None or not region.any():
+        return None, 0.0
+    tpl, x0, y0 = _template(dark_a, region, x, y)
+    if float(tpl.std()) <= 1e-6:
+        return None, 0.0
+    if predict is not None:
+        radius = int(np.ceil(SEARCH_MIN + SEARCH_FRACTION * float(np.hypot(*predict))))
+        mv, score = _search_window(tpl, x0, y0, target.dark, predict, radius)
+        if mv is not None and score >= MATCH_MIN:
+            return mv, score
+    f = int(np.clip(min(tpl.shape) // COARSE_SIDE, 1, COARSE_MAX))
+    if f > 1:
+        tpl, x0, y0 = _template(dark_a, region, x, y, f)
+    return _search_everywhere(tpl, x0, y0, target, f)
+
+
+def match_region(dark_a: np.ndarray, region: np.ndarray, dark_b: "np.ndarray | ShadowLayer",
+                 predict: Optional[Tuple[float, float]] = None
+                 ) -> Tuple[Optional[Tuple[float, float]], float]:
+    """Translation (dx, dy) pixels of the shadow layer ``dark_a`` on ``region`` ((H, W) bool)
+    into ``dark_b`` (position in b minus position in a) by normalised cross-correlation
+    (cv2.matchTemplate, TM_CCOEFF_NORMED), refined to sub-pixel by a parabola; returns
+    (motion or None, score). With ``predict`` (dx, dy) the offsets within SEARCH_MIN +
+    SEARCH_FRACTION x |predict| px of it are searched first; without it, or when that window
+    holds no match of MATCH_MIN, every offset where the region overlaps b's shadow (the region
+    may go partly off-screen), at a coarser scale for a large region."""
+    region = np.asarray(region, bool)
+    target = dark_b if isinstance(dark_b, ShadowLayer) else ShadowLayer(dark_b)
+    return _match(np.asarray(dark_a, np.float32), region, 0, 0, target, predict)
+
+
+def _regions(shadow: np.ndarray):
+    """(labels, [(label, x, y, bool crop of the region)]) of the 8-connected regions."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(np.asarray(shadow, np.uint8),
+                                                           connectivity=8)
+    out = []
     for j in range(1, n):
-        sel = labels == j
-        got = []
-        for fb, db in sides:
-            mv, score = match_region(dark_a, sel, db) if db is not None else (None, 0.0)
+        x, y, w, h = (int(v) for v in stats[j, :4])
+        out.append((j, x, y, labels[y:y + h, x:x + w] == j))
+    return labels, out
+
+
+def _track(shadow: np.ndarray, dark_a: np.ndarray,
+           sides: Sequence[Tuple[bool, Optional[ShadowLayer]]],
+           guess: Callable[[int, int, int, np.ndarray, int], Optional[np.ndarray]]
+           ) -> List[Optional[np.ndarray]]:
+    """Each shadow region's motion on each of ``sides`` (forward, backward): (exists, the
+    neighbour's layer or None). guess(side, x, y, crop, label) -> the region's expected motion
+    on that side (the search starts there, and it is the motion without a convincing match) or
+    None. A region without a match or a guess does not move on that side; see
+    :func:`shadow_motions` for the consistency of the two sides."""
+    out = [np.zeros(shadow.shape + (2,), np.float32) if ok else None for ok, _ in sides]
+    _, regions = _regions(shadow)
+    for j, x, y, crop in regions:
+        got: List[Optional[Tuple[np.ndarray, float]]] = []
+        for k, (ok, target) in enumerate(sides):
+            if not ok:
+                got.append(None)
+                continue
+            g = guess(k, x, y, crop, j)
+            mv, score = (_match(dark_a, crop, x, y, target, None if g is None else
+                                (float(g[0]), float(g[1])))
+                         if target is not None else (None, 0.0))
             if mv is not None and score >= MATCH_MIN:
                 got.append((np.array(mv, np.float32), score))
-            elif fb is not None:
-                got.append((fb[sel][0], 0.0))
+            elif g is not None:
+                got.append((np.asarray(g, np.float32), 0.0))
             else:
                 got.append(None)
         if got[0] is not None and got[1] is not None and got[0][1] > 0 and got[1][1] > 0:
@@ -339,5 +468,127 @@ def shadow_motions(frame: np.ndarray, plate: np.ndarray, shadow: np.ndarray,
                     got[1] = (-f, got[0][1])
         for k, g in enumerate(got):
             if g is not None and out[k] is not None:
-                out[k][sel] = g[0]
-    return out[0], out[1]
+                h, w = crop.shape
+                out[k][y:y + h, x:x + w][crop] = g[0]
+    return out
+
+
+def shadow_motions(frame: np.ndarray, plate: np.ndarray, shadow: np.ndarray,
+                   forward: Optional[np.ndarray], backward: Optional[np.ndarray],
+                   prev: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+                   next: Optional[Tuple[np.ndarray, np.ndarray]] = None
+                   ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    """(forward, backward) (H, W, 2) float32 motion of each shadow region (zero elsewhere), for
+    a frame whose motion did not come from :func:`track_shadows` at analysis (the fields cover
+    the shadow).
+
+    prev / next: (frame, moving mask) of frames i-1 / i+1, or None. Each 8-connected region of
+    ``shadow`` is matched into the neighbour's shadow layer (:func:`match_region`, the search
+    starting from the median of the field over the region); a side without a neighbour or a
+    convincing match (score < MATCH_MIN) takes that median. When both sides matched but
+    disagree (|F + B| > CONSISTENCY * max(|F|, |B|) + 1 px: not a smooth motion; a region
+    leaving the frame matches badly on that side), the weaker match is replaced by the other
+    one mirrored. A side is None when it has neither a field nor a neighbour (the smear
+    mirrors the other)."""
+    shadow = np.asarray(shadow, bool)
+    dark_a = darkness(frame, plate, shadow)
+    fields = (forward, backward)
+    sides = []
+    for field, nb in zip(fields, (next, prev)):
+        layer = None
+        if nb is not None:
+            layer = ShadowLayer(darkness(nb[0], plate, shadow_mask(nb[0], plate, nb[1])))
+        sides.append((field is not None or layer is not None, layer))
+    if not sides[0][0] and not sides[1][0]:
+        return None, None
+
+    def guess(k: int, x: int, y: int, crop: np.ndarray, j: int) -> Optional[np.ndarray]:
+        fld = fields[k]
+        if fld is None:
+            return None
+        h, w = crop.shape
+        return np.median(np.asarray(fld, np.float32)[y:y + h, x:x + w][crop], axis=0)
+    f, b = _track(shadow, dark_a, sides, guess)
+    return f, b
+
+
+def separate_shadows(frame: np.ndarray, plate: np.ndarray, moving: np.ndarray,
+                     min_area: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The analysis's split of a frame's moving mask: (objects, shadow, shadow layer).
+
+    plate: the clean plate at the frame's exposure. shadow: :func:`shadow_mask` of ``moving``,
+    plus the slivers of the objects it cuts off (8-connected pieces under ``min_area`` px,
+    the object's mask has none of that size of its own); objects: ``moving`` without the
+    shadow (what is tracked); layer: :func:`darkness` on the shadow. All (H, W), bool / float32."""
+    moving = np.asarray(moving, bool)
+    sh = shadow_mask(frame, plate, moving)
+    if not sh.any():
+        return moving, sh, np.zeros(moving.shape, np.float32)
+    obj = moving & ~sh
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(obj.astype(np.uint8), connectivity=8)
+    small = np.zeros(n, bool)
+    small[1:] = stats[1:, cv2.CC_STAT_AREA] < int(min_area)
+    if small.any():
+        sliver = small[labels]
+        sh = sh | sliver
+        obj = obj & ~sliver
+    return obj, sh, darkness(frame, plate, sh)
+
+
+def track_shadows(shadow: np.ndarray, dark: np.ndarray, objects: np.ndarray,
+                  forward: Optional[np.ndarray], backward: Optional[np.ndarray],
+                  next_layer: Optional[np.ndarray] = None,
+                  prev_layer: Optional[np.ndarray] = None
+                  ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray]]:
+    """(forward, backward) (H, W, 2) float32 motion of each shadow region of a frame, zero
+    elsewhere; None for a side whose objects' field is None. Pixels; position in frame i+1
+    (forward) / i-1 (backward) minus position in frame i.
+
+    shadow / dark: :func:`separate_shadows`'s shadow and layer of frame i; objects, forward,
+    backward: its objects' mask and their fields (zero outside the objects); next_layer /
+    prev_layer: the shadow layers of frames i+1 / i-1 where the shadow is tracked into them
+    (None: not tracked on that side, e.g. across a hold). Each region's caster is the object
+    with most pixels within CASTER_REACH px of it: the search (:func:`match_region`) starts
+    from the median of the caster's field, which is also the region's motion without a
+    convincing match; a region with neither does not move on that side."""
+    shadow = np.asarray(shadow, bool)
+    objects = np.asarray(objects, bool)
+    fields = (forward, backward)
+    sides = [(fields[k] is not None, ShadowLayer(layer) if layer is not None and
+              fields[k] is not None else None)
+             for k, layer in enumerate((next_layer, prev_layer))]
+    if not sides[0][0] and not sides[1][0]:
+        return None, None
+    n, olab, ostats, _ = cv2.connectedComponentsWithStats(objects.astype(np.uint8),
+                                                          connectivity=8)
+    H, W = shadow.shape
+    reach = cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
+                                      (2 * CASTER_REACH + 1, 2 * CASTER_REACH + 1))
+    casters: dict = {}
+    medians: dict = {}
+
+    def caster(j: int, x: int, y: int, crop: np.ndarray) -> int:
+        if j not in casters:
+            h, w = crop.shape
+            r = CASTER_REACH
+            x0, y0, x1, y1 = max(x - r, 0), max(y - r, 0), min(x + w + r, W), min(y + h + r, H)
+            near = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            near[y - y0:y - y0 + h, x - x0:x - x0 + w] = crop
+            near = cv2.dilate(near, reach).astype(bool)
+            counts = np.bincount(olab[y0:y1, x0:x1][near], minlength=n)
+            counts[0] = 0
+            casters[j] = int(counts.argmax()) if counts.max() > 0 else 0
+        return casters[j]
+
+    def guess(k: int, x: int, y: int, crop: np.ndarray, j: int) -> Optional[np.ndarray]:
+        c = caster(j, x, y, crop)
+        if c == 0 or fields[k] is None:
+            return None
+        if (c, k) not in medians:
+            cx, cy, cw, ch = (int(v) for v in ostats[c, :4])
+            sel = olab[cy:cy + ch, cx:cx + cw] == c
+            medians[(c, k)] = np.median(
+                np.asarray(fields[k], np.float32)[cy:cy + ch, cx:cx + cw][sel], axis=0)
+        return medians[(c, k)]
+    f, b = _track(shadow, np.asarray(dark, np.float32), sides, guess)
+    return f, b
