@@ -130,7 +130,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             m = np.asarray(segment_frame(rgb, plate_rgb, threshold_of(j),
                                          min_area=int(est.min_blob_area), frame_display=disp,
                                          plate_display=plate_disp), bool)
-            # cast shadows apart: the objects are tracked without them (core.shadow)
+            # cast shadows apart: an object is tracked without the shadow it touches (core.shadow)
             if m.any():
                 obj, sh, dark = separate_shadows(rgb, match_exposure(plate_rgb, rgb, m), m,
                                                  int(est.min_blob_area))

@@ -324,16 +324,18 @@ class ShadowLayer:
 def _template(dark_a: np.ndarray, region: np.ndarray, x: int, y: int, align: int = 1
               ) -> Tuple[np.ndarray, int, int]:
     """(template, x0, y0): ``dark_a`` on ``region`` (a bool crop whose top-left pixel is (x, y)
-    in dark_a), zero elsewhere, with MATCH_PAD px of zeros around the region; its top-left
-    (x0, y0) and its size are multiples of ``align``."""
+    in dark_a), zero elsewhere, with MATCH_PAD px of zeros around the region inside the frame;
+    its top-left (x0, y0) and its size are multiples of ``align`` (on the right and bottom
+    edges it may then reach up to align - 1 px past the frame)."""
     ys, xs = np.nonzero(region)
     pad = MATCH_PAD
-    x0, y0 = x + int(xs.min()) - pad, y + int(ys.min()) - pad
-    x1, y1 = x + int(xs.max()) + pad + 1, y + int(ys.max()) + pad + 1
+    H, W = dark_a.shape
+    # not past the frame edge: what the shadow does there is unknown (no zeros to match)
+    x0, y0 = max(x + int(xs.min()) - pad, 0), max(y + int(ys.min()) - pad, 0)
+    x1, y1 = min(x + int(xs.max()) + pad + 1, W), min(y + int(ys.max()) + pad + 1, H)
     x0, y0 = x0 - x0 % align, y0 - y0 % align
     x1, y1 = x1 + (-x1) % align, y1 + (-y1) % align
-    sel = np.zeros((y1 - y0, x1 - x0), bool)
-    sel[y - y0:y - y0 + region.shape[0], x - x0:x - x0 + region.shape[1]] = region
+    sel = _crop(region.astype(np.float32), x0 - x, y0 - y, x1 - x, y1 - y) > 0
     return np.where(sel, _crop(dark_a, x0, y0, x1, y1), np.float32(0.0)), x0, y0
 
 
@@ -514,12 +516,14 @@ def shadow_motions(frame: np.ndarray, plate: np.ndarray, shadow: np.ndarray,
 
 def separate_shadows(frame: np.ndarray, plate: np.ndarray, moving: np.ndarray,
                      min_area: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The analysis's split of a frame's moving mask: (objects, shadow, shadow layer).
+    """The analysis's split of a frame's moving mask: (tracked, shadow, shadow layer).
 
     plate: the clean plate at the frame's exposure. shadow: :func:`shadow_mask` of ``moving``,
-    plus the slivers of the objects it cuts off (8-connected pieces under ``min_area`` px,
-    the object's mask has none of that size of its own); objects: ``moving`` without the
-    shadow (what is tracked); layer: :func:`darkness` on the shadow. All (H, W), bool / float32."""
+    plus the slivers of the objects it cuts off (8-connected pieces under ``min_area`` px:
+    the segmentation leaves no object that small). tracked: what the blob tracker sees,
+    ``moving`` without the shadow that touches an object (the object is tracked alone); a
+    moving region that is all shadow stays (its blob's motion is its fallback, see
+    :func:`track_shadows`). layer: :func:`darkness` on the shadow. All (H, W), bool / float32."""
     moving = np.asarray(moving, bool)
     sh = shadow_mask(frame, plate, moving)
     if not sh.any():
@@ -532,10 +536,15 @@ def separate_shadows(frame: np.ndarray, plate: np.ndarray, moving: np.ndarray,
         sliver = small[labels]
         sh = sh | sliver
         obj = obj & ~sliver
-    return obj, sh, darkness(frame, plate, sh)
+    n, regions = cv2.connectedComponents(moving.astype(np.uint8), connectivity=8)
+    with_object = np.zeros(n, bool)
+    with_object[np.unique(regions[obj])] = True
+    with_object[0] = True
+    tracked = obj | ~with_object[regions]
+    return tracked, sh, darkness(frame, plate, sh)
 
 
-def track_shadows(shadow: np.ndarray, dark: np.ndarray, objects: np.ndarray,
+def track_shadows(shadow: np.ndarray, dark: np.ndarray, tracked: np.ndarray,
                   forward: Optional[np.ndarray], backward: Optional[np.ndarray],
                   next_layer: Optional[np.ndarray] = None,
                   prev_layer: Optional[np.ndarray] = None
@@ -544,15 +553,17 @@ def track_shadows(shadow: np.ndarray, dark: np.ndarray, objects: np.ndarray,
     elsewhere; None for a side whose objects' field is None. Pixels; position in frame i+1
     (forward) / i-1 (backward) minus position in frame i.
 
-    shadow / dark: :func:`separate_shadows`'s shadow and layer of frame i; objects, forward,
-    backward: its objects' mask and their fields (zero outside the objects); next_layer /
-    prev_layer: the shadow layers of frames i+1 / i-1 where the shadow is tracked into them
-    (None: not tracked on that side, e.g. across a hold). Each region's caster is the object
-    with most pixels within CASTER_REACH px of it: the search (:func:`match_region`) starts
-    from the median of the caster's field, which is also the region's motion without a
-    convincing match; a region with neither does not move on that side."""
+    shadow / dark / tracked: :func:`separate_shadows` of frame i; forward, backward: the
+    fields of the tracked blobs (zero elsewhere); next_layer / prev_layer: the shadow layers of
+    frames i+1 / i-1 where the shadow is tracked into them (None: not tracked on that side,
+    e.g. across a hold). Each region's caster is the object (tracked, not shadow) with most
+    pixels within CASTER_REACH px of it: the search (:func:`match_region`) starts from the
+    median of the caster's field, which is also the region's motion without a convincing
+    match; a region without a caster that was tracked as a blob of its own takes the median
+    of its field instead, and one with neither does not move on that side."""
     shadow = np.asarray(shadow, bool)
-    objects = np.asarray(objects, bool)
+    tracked = np.asarray(tracked, bool)
+    objects = tracked & ~shadow
     fields = (forward, backward)
     sides = [(fields[k] is not None, ShadowLayer(layer) if layer is not None and
               fields[k] is not None else None)
@@ -581,9 +592,15 @@ def track_shadows(shadow: np.ndarray, dark: np.ndarray, objects: np.ndarray,
         return casters[j]
 
     def guess(k: int, x: int, y: int, crop: np.ndarray, j: int) -> Optional[np.ndarray]:
-        c = caster(j, x, y, crop)
-        if c == 0 or fields[k] is None:
+        if fields[k] is None:
             return None
+        c = caster(j, x, y, crop)
+        if c == 0:
+            h, w = crop.shape
+            own = crop & tracked[y:y + h, x:x + w]
+            if not own.any():
+                return None
+            return np.median(np.asarray(fields[k], np.float32)[y:y + h, x:x + w][own], axis=0)
         if (c, k) not in medians:
             cx, cy, cw, ch = (int(v) for v in ostats[c, :4])
             sel = olab[cy:cy + ch, cx:cx + cw] == c
