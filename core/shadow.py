@@ -294,6 +294,9 @@ SEARCH_FRACTION = 0.5
 #: its shorter side), then is refined at full resolution around the coarse peak.
 COARSE_MAX = 4
 COARSE_SIDE = 12
+#: Least score of a match outside the window around a caster's motion (a shadow goes where
+#: its caster goes, give or take; small shadow regions match other shadows far off at 0.6-0.8).
+FAR_MIN = 0.85
 
 
 class ShadowLayer:
@@ -388,9 +391,10 @@ def _search_everywhere(tpl: np.ndarray, x0: int, y0: int, target: ShadowLayer, f
 
 
 def _match(dark_a: np.ndarray, region: np.ndarray, x: int, y: int, target: ShadowLayer,
-           predict: Optional[Tuple[float, float]] = None
+           predict: Optional[Tuple[float, float]] = None, everywhere: bool = True
            ) -> Tuple[Optional[Tuple[float, float]], float]:
-    """:func:`match_region` of a region given as a bool crop whose top-left is (x, y)."""
+    """:func:`match_region` of a region given as a bool crop whose top-left is (x, y);
+    ``everywhere`` False: beyond the window around ``predict`` only a match of FAR_MIN."""
     if target.bbox is None or not region.any():
         return None, 0.0
     tpl, x0, y0 = _template(dark_a, region, x, y)
@@ -404,11 +408,14 @@ def _match(dark_a: np.ndarray, region: np.ndarray, x: int, y: int, target: Shado
     f = int(np.clip(min(tpl.shape) // COARSE_SIDE, 1, COARSE_MAX))
     if f > 1:
         tpl, x0, y0 = _template(dark_a, region, x, y, f)
-    return _search_everywhere(tpl, x0, y0, target, f)
+    mv, score = _search_everywhere(tpl, x0, y0, target, f)
+    if not everywhere and score < FAR_MIN:
+        return None, score
+    return mv, score
 
 
 def match_region(dark_a: np.ndarray, region: np.ndarray, dark_b: "np.ndarray | ShadowLayer",
-                 predict: Optional[Tuple[float, float]] = None
+                 predict: Optional[Tuple[float, float]] = None, everywhere: bool = True
                  ) -> Tuple[Optional[Tuple[float, float]], float]:
     """Translation (dx, dy) pixels of the shadow layer ``dark_a`` on ``region`` ((H, W) bool)
     into ``dark_b`` (position in b minus position in a) by normalised cross-correlation
@@ -416,10 +423,12 @@ def match_region(dark_a: np.ndarray, region: np.ndarray, dark_b: "np.ndarray | S
     (motion or None, score). With ``predict`` (dx, dy) the offsets within SEARCH_MIN +
     SEARCH_FRACTION x |predict| px of it are searched first; without it, or when that window
     holds no match of MATCH_MIN, every offset where the region overlaps b's shadow (the region
-    may go partly off-screen), at a coarser scale for a large region."""
+    may go partly off-screen), at a coarser scale for a large region; ``everywhere`` False
+    takes a match there only if it scores FAR_MIN (a shadow whose caster says where it goes)."""
     region = np.asarray(region, bool)
     target = dark_b if isinstance(dark_b, ShadowLayer) else ShadowLayer(dark_b)
-    return _match(np.asarray(dark_a, np.float32), region, 0, 0, target, predict)
+    return _match(np.asarray(dark_a, np.float32), region, 0, 0, target, predict,
+                  everywhere or predict is None)
 
 
 def _regions(shadow: np.ndarray):
@@ -435,13 +444,15 @@ def _regions(shadow: np.ndarray):
 
 def _track(shadow: np.ndarray, dark_a: np.ndarray,
            sides: Sequence[Tuple[bool, Optional[ShadowLayer]]],
-           guess: Callable[[int, int, int, np.ndarray, int], Optional[np.ndarray]]
+           guess: Callable[[int, int, int, np.ndarray, int],
+                           Tuple[Optional[np.ndarray], bool]]
            ) -> List[Optional[np.ndarray]]:
     """Each shadow region's motion on each of ``sides`` (forward, backward): (exists, the
-    neighbour's layer or None). guess(side, x, y, crop, label) -> the region's expected motion
-    on that side (the search starts there, and it is the motion without a convincing match) or
-    None. A region without a match or a guess does not move on that side; see
-    :func:`shadow_motions` for the consistency of the two sides."""
+    neighbour's layer or None). guess(side, x, y, crop, label) -> (the region's expected
+    motion on that side or None, whether a match beyond the window around it counts): the
+    search starts there, and it is the motion without a convincing match. A region without a
+    match or a guess does not move on that side; see :func:`shadow_motions` for the
+    consistency of the two sides."""
     out = [np.zeros(shadow.shape + (2,), np.float32) if ok else None for ok, _ in sides]
     _, regions = _regions(shadow)
     for j, x, y, crop in regions:
@@ -450,9 +461,9 @@ def _track(shadow: np.ndarray, dark_a: np.ndarray,
             if not ok:
                 got.append(None)
                 continue
-            g = guess(k, x, y, crop, j)
+            g, wide = guess(k, x, y, crop, j)
             mv, score = (_match(dark_a, crop, x, y, target, None if g is None else
-                                (float(g[0]), float(g[1])))
+                                (float(g[0]), float(g[1])), wide or g is None)
                          if target is not None else (None, 0.0))
             if mv is not None and score >= MATCH_MIN:
                 got.append((np.array(mv, np.float32), score))
@@ -504,12 +515,13 @@ def shadow_motions(frame: np.ndarray, plate: np.ndarray, shadow: np.ndarray,
     if not sides[0][0] and not sides[1][0]:
         return None, None
 
-    def guess(k: int, x: int, y: int, crop: np.ndarray, j: int) -> Optional[np.ndarray]:
+    def guess(k: int, x: int, y: int, crop: np.ndarray, j: int
+              ) -> Tuple[Optional[np.ndarray], bool]:
         fld = fields[k]
         if fld is None:
-            return None
+            return None, True
         h, w = crop.shape
-        return np.median(np.asarray(fld, np.float32)[y:y + h, x:x + w][crop], axis=0)
+        return np.median(np.asarray(fld, np.float32)[y:y + h, x:x + w][crop], axis=0), True
     f, b = _track(shadow, dark_a, sides, guess)
     return f, b
 
@@ -557,10 +569,12 @@ def track_shadows(shadow: np.ndarray, dark: np.ndarray, tracked: np.ndarray,
     fields of the tracked blobs (zero elsewhere); next_layer / prev_layer: the shadow layers of
     frames i+1 / i-1 where the shadow is tracked into them (None: not tracked on that side,
     e.g. across a hold). Each region's caster is the object (tracked, not shadow) with most
-    pixels within CASTER_REACH px of it: the search (:func:`match_region`) starts from the
-    median of the caster's field, which is also the region's motion without a convincing
-    match; a region without a caster that was tracked as a blob of its own takes the median
-    of its field instead, and one with neither does not move on that side."""
+    pixels within CASTER_REACH px of it: the search (:func:`match_region`) starts in the
+    window around the median of the caster's field (a shadow goes where its caster goes, give
+    or take) and takes a match beyond it only if it scores FAR_MIN; that median is also the
+    region's motion without a convincing match. A region without a caster that was tracked as a blob of its
+    own starts from the median of its field and may match anywhere; one with neither is
+    searched everywhere, and without a match does not move on that side."""
     shadow = np.asarray(shadow, bool)
     tracked = np.asarray(tracked, bool)
     objects = tracked & ~shadow
@@ -591,21 +605,23 @@ def track_shadows(shadow: np.ndarray, dark: np.ndarray, tracked: np.ndarray,
             casters[j] = int(counts.argmax()) if counts.max() > 0 else 0
         return casters[j]
 
-    def guess(k: int, x: int, y: int, crop: np.ndarray, j: int) -> Optional[np.ndarray]:
+    def guess(k: int, x: int, y: int, crop: np.ndarray, j: int
+              ) -> Tuple[Optional[np.ndarray], bool]:
         if fields[k] is None:
-            return None
+            return None, True
         c = caster(j, x, y, crop)
         if c == 0:
             h, w = crop.shape
             own = crop & tracked[y:y + h, x:x + w]
             if not own.any():
-                return None
-            return np.median(np.asarray(fields[k], np.float32)[y:y + h, x:x + w][own], axis=0)
+                return None, True
+            return np.median(np.asarray(fields[k], np.float32)[y:y + h, x:x + w][own],
+                             axis=0), True
         if (c, k) not in medians:
             cx, cy, cw, ch = (int(v) for v in ostats[c, :4])
             sel = olab[cy:cy + ch, cx:cx + cw] == c
             medians[(c, k)] = np.median(
                 np.asarray(fields[k], np.float32)[cy:cy + ch, cx:cx + cw][sel], axis=0)
-        return medians[(c, k)]
+        return medians[(c, k)], False
     f, b = _track(shadow, np.asarray(dark, np.float32), sides, guess)
     return f, b
