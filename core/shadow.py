@@ -3,16 +3,24 @@
 A shadow moving over a static backdrop is segmented as a moving blob, but the texture under it
 does not move: only its *attenuation* does. In linear light a shadowed pixel is
 ``frame ~= k * plate`` with 0 < k < 1 about the same in every channel (the chromaticity is
-kept) and the local texture of frame and plate correlates. Rendering with shadows
-(``RenderSettings.shadows``, put together in :func:`core.compose.smear_frame`):
+kept) and the local texture of frame and plate correlates.
 
-* :func:`shadow_mask` finds those pixels inside the moving mask; they are taken out of the set
-  of smeared (texture) pixels;
-* each shadow region's motion is tracked into the neighbour frames (:func:`shadow_motions`:
-  normalised cross-correlation of its darkness layer 1 - k against the neighbour's, searched
-  everywhere the neighbour has shadow, sub-pixel), because optical flow on a darkened copy of
-  a static backdrop mostly sees the static texture; without a neighbour or a convincing match
-  it takes the median of the cached field over the region;
+At analysis (:func:`core.pipeline.analyze`, cached as ``FrameMotion.shadow``):
+
+* :func:`separate_shadows` finds those pixels inside the moving mask (:func:`shadow_mask`); an
+  object is tracked without the shadow it touches, so its texture match is not spoilt by the
+  static texture under the shadow;
+* :func:`track_shadows` tracks each shadow region into the neighbour frames on its own
+  (normalised cross-correlation of its darkness layer 1 - k against the neighbour's,
+  sub-pixel: optical flow on a darkened copy of a static backdrop mostly sees the static
+  texture), searched in a window around its caster's motion, or at a coarser scale over all of
+  the neighbour's shadow when it has no caster; without a convincing match it moves with its
+  caster.
+
+At render (``RenderSettings.shadows``, put together in :func:`core.compose.smear_frame` by
+:func:`shadow_layers`, nothing searched):
+
+* the shadow pixels are taken out of the set of smeared (texture) pixels;
 * the shadow's attenuation k (:func:`attenuation`, 1 outside shadows) is smeared along that motion
   by :func:`smear_attenuation` with fill 1 (unexposed time is unshadowed), which is the time
   average of the attenuation over the open shutter at every pixel;
