@@ -236,8 +236,25 @@ def shadow_layers(frame: np.ndarray, plate: np.ndarray, motion: FrameMotion,
     if fwd is None and bwd is None:
         return None
     tex = mask & ~sh
-    att = smear_attenuation(attenuation(frame, plate), sh, fwd, bwd, rnd.shutter_frames,
-                            rnd.interp, float(rnd.comet), fg_mask, rigid=False)
+    # the attenuation is smeared on the shadow's bounding box grown by the farthest its pixels
+    # travel over the shutter (no crop edge that is not the frame's touches the shadow)
+    ys, xs = np.nonzero(sh)
+    reach = 0.0
+    for fld in (fwd, bwd):
+        if fld is not None:
+            reach = max(reach, float(np.abs(np.asarray(fld, np.float32)[ys, xs]).max()))
+    reach *= 0.5 * float(rnd.shutter_frames) * (2.0 if rnd.interp == "curved" else 1.0)
+    m = int(np.ceil(reach * np.sqrt(2.0))) + 4
+    H, W = sh.shape
+    win = (slice(max(int(ys.min()) - m, 0), min(int(ys.max()) + m + 1, H)),
+           slice(max(int(xs.min()) - m, 0), min(int(xs.max()) + m + 1, W)))
+
+    def crop(a: Optional[np.ndarray]) -> Optional[np.ndarray]:
+        return None if a is None else np.asarray(a)[win]
+    att = np.ones(sh.shape, np.float32)
+    att[win] = smear_attenuation(attenuation(frame[win], plate[win]), sh[win], crop(fwd),
+                                 crop(bwd), rnd.shutter_frames, rnd.interp, float(rnd.comet),
+                                 crop(fg_mask), rigid=False)
     under = cv2.dilate(sh.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool) & ~tex
     if fg_mask is not None:
         under &= ~np.asarray(fg_mask, bool)

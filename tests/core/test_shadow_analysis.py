@@ -149,3 +149,25 @@ def test_match_region_coarse_and_windowed(predict):
     mv, score = match_region(da, sh_a, ShadowLayer(db), predict)
     assert score > 0.95
     assert np.allclose(mv, move, atol=0.25)
+
+
+@pytest.mark.parametrize("interp", ["linear", "curved"])
+@pytest.mark.parametrize("shutter_frames", [0.5, 2.0])
+def test_the_attenuation_smeared_on_the_shadow_window_is_the_whole_frame_one(interp,
+                                                                              shutter_frames):
+    """shadow_layers smears the attenuation on the shadow's window only (a shadow near the
+    frame edge, moving past it during a long shutter): the pixels of the whole-frame smear."""
+    from core.shadow import attenuation, shadow_layers, smear_attenuation
+    plate = texture(120, 200, seed=7, lo=0.15, hi=0.6, cell=8)
+    f = plate.copy()
+    sh = np.zeros((120, 200), bool)
+    sh[30:66, 150:186] = True
+    f[sh] *= 0.35
+    fw = np.zeros((120, 200, 2), np.float32)
+    fw[sh] = (20.0, 3.0)
+    rnd = RenderSettings(shutter=shutter_frames / 24.0, fps=24.0, interp=interp)
+    _, att, _ = shadow_layers(f, plate, FrameMotion(sh, fw, -fw, shadow=sh), rnd)
+    whole = smear_attenuation(attenuation(f, plate), sh, fw, -fw, rnd.shutter_frames, interp,
+                              rigid=False)
+    assert (att < 0.99).sum() > sh.sum()                # smeared beyond the shadow
+    np.testing.assert_array_equal(att, whole)
