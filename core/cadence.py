@@ -450,6 +450,8 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
         vel[name] = PairMotion(field_v.astype(np.float32), blobs, unexplained,
                                guessed=guess if guess.any() else None)
     fwd, bwd = vel["fwd"], vel["bwd"]
+    from .coherence import implausible_sides
+    implausible_sides(fwd, bwd, labels, prep.blobs)   # in velocities: pose intervals cancel
     mirror_unexplained(fwd, bwd, labels)
     f = None if fwd is None else fwd.field
     b = None if bwd is None else bwd.field

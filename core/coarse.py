@@ -35,6 +35,8 @@ SEARCH = 1.0
 SEARCH_PAD = 32
 #: longest blob side, in pixels, of the reduced masks the match runs on
 MAX_SIDE = 64
+#: score handicap of a placement at the search's reach (linear in the distance moved)
+NEAR_PENALTY = 0.05
 
 
 @dataclass
@@ -96,6 +98,10 @@ def silhouette_shift(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
         return None
     res = cv2.matchTemplate(area_r, tpl_r, cv2.TM_CCORR_NORMED)
     res = np.nan_to_num(res, nan=0.0, posinf=0.0, neginf=0.0)
+    # between placements that fit about equally well (two alike walkers) the shorter move wins
+    raw = res
+    gy, gx = np.mgrid[0:res.shape[0], 0:res.shape[1]].astype(np.float32)
+    res = res - NEAR_PENALTY * np.hypot(gx - reach / f, gy - reach / f) * f / reach
     _, val, _, (ix, iy) = cv2.minMaxLoc(res)
     if val <= 0.0:
         return None
@@ -103,7 +109,7 @@ def silhouette_shift(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
     # template top-left at (ix + fx, iy + fy) reduced px of the area, whose origin is (x0, y0)
     dx = x0 + (ix + fx) * f - bx
     dy = y0 + (iy + fy) * f - by
-    return SilhouetteShift((float(dx), float(dy)), float(min(val, 1.0)))
+    return SilhouetteShift((float(dx), float(dy)), float(min(raw[iy, ix], 1.0)))
 
 
 #: texture matching inside the silhouette: patches of (2 PATCH + 1)^2 px, on images reduced so

@@ -22,13 +22,17 @@ translation is its centroid's.
 
 from __future__ import annotations
 
-from typing import Dict, Sequence
+import math
+from dataclasses import replace
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .edges import box_touches_edge
+from .segment import Blob
 from .track import BlobMotion, Prior, rotation_matrix
 
-__all__ = ["opposite_prior"]
+__all__ = ["opposite_prior", "plausible_radius", "plausible_motions", "implausible_sides"]
 
 
 def opposite_prior(opposite: Sequence[BlobMotion]) -> Dict[int, Prior]:
@@ -41,3 +45,74 @@ def opposite_prior(opposite: Sequence[BlobMotion]) -> Dict[int, Prior]:
         t = rotation_matrix(-m.angle) @ np.array(m.translation, np.float64)
         out[m.label] = Prior(-m.angle, (-float(t[0]), -float(t[1])))
     return out
+
+
+#: a rigid match is plausible when its centroid moves at most PLAUSIBLE_FACTOR times as far as
+#: the neighbours (the prediction) or the silhouette (where the blob's mask lies best on the other
+#: frame's) say, plus PLAUSIBLE_PX pixels. Measured on the walkers clip: wrong matches to another
+#: walker move 110-290 px where walkers move at most ~14 px a frame.
+PLAUSIBLE_FACTOR = 2.0
+PLAUSIBLE_PX = 16.0
+#: a blob's median vector at least this long (pixels) counts as moving
+MOVING_PX = 2.0
+
+
+def plausible_radius(prior: Optional[Prior], shift: Optional[Tuple[float, float]]
+                     ) -> Optional[float]:
+    """How far (pixels) a blob's centroid may plausibly move: PLAUSIBLE_FACTOR times the
+    longer of the predicted move and the silhouette's, plus PLAUSIBLE_PX; None (no bound) when
+    neither is known."""
+    support = [math.hypot(*p) for p in ((prior.translation if prior else None), shift)
+               if p is not None]
+    if not support:
+        return None
+    return PLAUSIBLE_FACTOR * max(support, default=0.0) + PLAUSIBLE_PX
+
+
+def plausible_motions(motions: Sequence[BlobMotion], labels_a: np.ndarray,
+                      blobs_a: Sequence[Blob], mask_b: np.ndarray,
+                      priors: Optional[Mapping[int, Prior]] = None) -> List[BlobMotion]:
+    """``motions`` (rigid matches of a's blobs into b) with those that move a blob much farther
+    than anything supports set unmatched (:func:`plausible_radius`): the blob's prediction
+    (``priors``) and its silhouette shift (:func:`core.coarse.silhouette_shift`, where it
+    overlaps b's mask by at least MIN_OVERLAP and the blob is not cut by the frame edge). A blob that resembles another one far away (a
+    walker among walkers) is then left to the reverse tracking and the flow, not pasted there."""
+    from .coarse import MIN_OVERLAP, silhouette_shift
+    by_label = {b.label: b for b in blobs_a}
+    out = []
+    for m in motions:
+        blob = by_label.get(m.label)
+        if m.matched and blob is not None:
+            # a blob cut by the frame edge (entering, leaving) is not where its silhouette says
+            s = (None if box_touches_edge(blob.bbox, labels_a.shape)
+                 else silhouette_shift(labels_a, blob, mask_b))
+            shift = s.translation if s is not None and s.score >= MIN_OVERLAP else None
+            r = plausible_radius(priors.get(m.label) if priors else None, shift)
+            if r is not None and math.hypot(*m.translation) > r:
+                m = replace(m, matched=False)
+        out.append(m)
+    return out
+
+
+def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blob]) -> None:
+    """Smooth motion across frame i: a blob whose field towards one neighbour is much longer
+    than towards the other (its median vector longer than PLAUSIBLE_FACTOR times the other's
+    plus PLAUSIBLE_PX, the shorter one moving at least MOVING_PX: a still side is a hold or a
+    stop, not a wrong match) is taken as unexplained on the longer side, so that
+    :func:`core.motion.mirror_unexplained` gives it the other side's motion mirrored (constant
+    velocity) instead of a match to something else far away. forward / backward:
+    core.motion.PairMotion of frame i (or None); labels, blobs: frame i's
+    (:func:`core.segment.find_blobs`). Edits their ``unexplained`` lists in place."""
+    if forward is None or backward is None:
+        return
+    for blob in blobs:
+        x, y, w, h = blob.bbox
+        sel = labels[y:y + h, x:x + w] == blob.label
+        if not sel.any():
+            continue
+        f, b = (float(np.median(np.hypot(*np.moveaxis(pm.field[y:y + h, x:x + w][sel], -1, 0))))
+                for pm in (forward, backward))
+        for pm, long_, short in ((forward, f, b), (backward, b, f)):
+            if (short >= MOVING_PX and long_ > PLAUSIBLE_FACTOR * short + PLAUSIBLE_PX
+                    and blob.label not in pm.unexplained):
+                pm.unexplained.append(blob.label)

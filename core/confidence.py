@@ -15,6 +15,10 @@ the estimator lost) is not smeared at all: nothing the neighbours bear out says 
 Otherwise
 ``v' = c v + (1 - c) v_blob``, so an untrusted pixel smears like the object it belongs to,
 never in a long streak of its own nor as a patch pasted far from the object.
+
+Plausibility: a vector much longer than its blob's motion (longer than RADIUS_FACTOR times the
+blob's median vector length plus RADIUS_PX) is not trusted either, whatever the colours say
+(:func:`radius_confidence`): a flow outlier on a plain patch, a stray match of a limb.
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ from typing import Optional, Tuple
 import cv2
 import numpy as np
 
-__all__ = ["match_confidence", "frame_confidence", "limit_field", "limited_fields", "MATCH_TRUSTED"]
+__all__ = ["match_confidence", "frame_confidence", "radius_confidence", "limit_field",
+           "limited_fields", "MATCH_TRUSTED"]
 
 #: a match within this many segmentation thresholds is trusted fully (0 at twice as many)
 MATCH_TRUSTED = 1.0
@@ -33,6 +38,10 @@ MATCH_TRUSTED = 1.0
 TRUSTED_SHARE = 0.1
 #: confidence at or above this counts as trusted for the blob's median
 TRUSTED_LEVEL = 0.9
+#: a vector longer than RADIUS_FACTOR x its blob's median length + RADIUS_PX pixels is not
+#: trusted (the tip of a bar turning about its centre moves twice the median)
+RADIUS_FACTOR = 3.0
+RADIUS_PX = 16.0
 
 
 def match_confidence(display_a: np.ndarray, display_b: np.ndarray, mask: np.ndarray,
@@ -61,6 +70,28 @@ def match_confidence(display_a: np.ndarray, display_b: np.ndarray, mask: np.ndar
     c[outside] = 1.0
     sub = mask[y0:y1, x0:x1]
     conf[y0:y1, x0:x1] = np.where(sub, c, 1.0)
+    return conf
+
+
+def radius_confidence(field: Optional[np.ndarray], labels: np.ndarray) -> np.ndarray:
+    """(H, W) float32: 0 where a moving pixel's vector (``field``, pixels) is longer than
+    RADIUS_FACTOR times its blob's median vector length plus RADIUS_PX, 1 elsewhere.
+    labels: int (H, W) blob labels (0 = not moving)."""
+    labels = np.asarray(labels)
+    conf = np.ones(labels.shape, np.float32)
+    if field is None or not labels.any():
+        return conf
+    ys, xs = np.nonzero(labels)
+    box = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+    lab = labels[box]
+    length = np.hypot(field[box][..., 0], field[box][..., 1])
+    sub = conf[box]
+    for k in np.unique(lab[lab > 0]):
+        sel = lab == k
+        v = length[sel]
+        limit = RADIUS_FACTOR * float(np.median(v)) + RADIUS_PX
+        if float(v.max()) > limit:
+            sub[sel] = np.where(v > limit, np.float32(0.0), np.float32(1.0))
     return conf
 
 
@@ -130,5 +161,7 @@ def limited_fields(display: np.ndarray, mask: np.ndarray, labels: np.ndarray,
           if next_display is not None else ones)
     cb = (match_confidence(display, prev_display, mask, backward, threshold)
           if prev_display is not None else ones)
+    cf = np.minimum(cf, radius_confidence(forward, labels))
+    cb = np.minimum(cb, radius_confidence(backward, labels))
     return (limit_field(forward, cf, labels), limit_field(backward, cb, labels),
             np.minimum(blob_confidence(cf, labels), blob_confidence(cb, labels)))

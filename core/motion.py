@@ -18,6 +18,7 @@ from typing import List, Mapping, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from .coherence import plausible_motions
 from .errors import LocusError
 from .coarse import SmoothStart
 from .flow import local_error, refine_field, to_gray8
@@ -292,7 +293,8 @@ def _extend(grown: np.ndarray, moves: List[BlobMotion], blobs: List[Blob],
 
 def _reverse_motions(a: FrameData, b: FrameData) -> List[BlobMotion]:
     """The matched rigid motions of b's blobs into a (b -> a)."""
-    return [m for m in track_blobs(b.gray, b.labels, b.blobs, a.gray, a.mask, a.blobs)
+    return [m for m in plausible_motions(track_blobs(b.gray, b.labels, b.blobs, a.gray,
+                                                     a.mask, a.blobs), b.labels, b.blobs, a.mask)
             if m.matched]
 
 
@@ -493,6 +495,9 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     gray_a, g8_a = side(frame_a, prep_a)
     gray_b, g8_b = side(frame_b, prep_b)
     motions = track_blobs(gray_a, labels_a, blobs_a, gray_b, mask_b, blobs_b, priors=priors)
+    # a match that moves a blob much farther than its prediction or its silhouette says (a
+    # walker matched to another walker) is not taken
+    motions = plausible_motions(motions, labels_a, blobs_a, mask_b, priors)
     # blobs that move as one (parts of one object) share one rigid motion
     motions = group_motions(gray_a, labels_a, blobs_a, gray_b, mask_b, motions)
     # V in box coordinates (centroids shifted), a little beyond each blob

@@ -21,7 +21,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .cache import FrameMotion, MotionCache, default_cache_dir
-from .coherence import opposite_prior
+from .coherence import implausible_sides, opposite_prior
 from .compose import ForegroundMask, foreground_mask, match_channels, render_inputs, smear_frame
 from .edges import beyond_at_analysis
 from .errors import Cancelled, LocusError
@@ -301,6 +301,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         # backward first: the forward is chosen with the motion it predicts (core.coherence)
         bwd = pair(i, i - 1)
         fwd = pair(i, i + 1, opposite_prior(bwd.blobs) if bwd is not None else None)
+        implausible_sides(fwd, bwd, prep.labels, prep.blobs)
         mirror_unexplained(fwd, bwd, prep.labels)
         f, b = fld(fwd), fld(bwd)
         # the neighbours' masks are in the window already (their pairs were estimated)

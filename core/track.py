@@ -28,6 +28,14 @@ Score: eq. 4 with two changes, both measured on the synthetic tests.
   Texture then decides between renditions of the same silhouette, the silhouette decides for a
   flat blob, and a slightly deformed blob still matches. Near-ties go to the smaller turn
   (``_TURN_PENALTY``: a checkerboard looks the same turned by 180 degrees).
+* *The sequence decides near ties.* A blob's predicted motion (a :class:`Prior`, from its
+  match on the other side of frame a, :mod:`core.coherence`) is matched as a candidate of its
+  own, straight at the finer level (a fine texture such as stripes aliases at the coarse one),
+  and candidates far from it are handicapped by up to ``PRIOR_WEIGHT``; among the refined
+  candidates within ``_NEAR_TIE`` of the best, the one nearest the prediction wins, else the
+  smallest turn (the best rendition with a smaller turn than the coarse winner is always
+  refined too): three identical blades turning 40 degrees match their own blade, not the
+  neighbouring one turned by 80.
 * *Convincing.* The match's ``score`` (see :func:`_judge`) is, for a textured blob, Z times
   the share of the blob landing on b's mask (not S: a patch of plate ghost merged to b's blob
   must not reject a true match), for a flat blob S; it must be at least ``MIN_SCORE``. True

@@ -328,3 +328,37 @@ def blade_and_cap(n: int = 3, step_deg: float = 24.0) -> Layered:
         c, s = math.cos(ang), math.sin(ang)
         poses.append([(ang, (hx + c * r, hy + s * r)) for r in (0.0, 67.0)])
     return layered([(80, 24), (26, 26)], poses, seed=40, flat=[False, True], disc=[False, True])
+
+
+def walkers(n: int = 6, step: float = 15.0, gap: float = 110.0, seed: int = 21) -> Shot:
+    """Two alike walker-like figures (the same texture; a 26x44 body on two 10x40 legs that
+    swing +-15 degrees about the hips, in opposite phase) walking right ``step`` px/frame, one
+    ``gap`` px behind the other: each deforms from frame to frame and looks like the other one
+    far away. ``placements`` holds the front body's; the true motion of every pixel is about
+    ``step`` px right (the legs' swing adds at most ~9 px)."""
+    bg = colour(texture(H, W, seed, 0.12, 0.42), (1.0, 0.95, 0.9))
+    tex = colour(texture(48, 48, seed + 100, 0.55, 0.95), (0.95, 1.0, 0.85))
+    parts = [((26, 44), (0.0, -22.0), 0.0), ((10, 40), (-7.0, 20.0), 1.0), ((10, 40), (7.0, 20.0), -1.0)]
+    frames, masks, places = [], [], []
+    for k in range(n):
+        srgb = bg.copy()
+        m_all = np.zeros((H, W), bool)
+        for w0 in (0.0, -gap):
+            hip = (70.0 + w0 + gap + step * k, 118.0)
+            for (pw, ph), (ox, oy), phase in parts:
+                swing = math.radians(15.0) * phase * math.sin(0.9 * k)
+                src = tex[:ph, :pw]
+                if phase == 0.0:
+                    a = affine(0.0, ((pw - 1) / 2, (ph - 1) / 2), (hip[0] + ox, hip[1] + oy))
+                else:  # a leg hangs from the hip and swings about it
+                    a = affine(swing, ((pw - 1) / 2, 0.0), (hip[0] + ox, hip[1]))
+                o = cv2.warpAffine(src, a[:2], (W, H), flags=cv2.INTER_LINEAR,
+                                   borderMode=cv2.BORDER_REPLICATE)
+                al = cv2.warpAffine(np.ones((ph, pw), np.float32), a[:2], (W, H),
+                                    flags=cv2.INTER_LINEAR)[..., None]
+                srgb = al * o + (1.0 - al) * srgb
+                m_all |= al[..., 0] > 0.5
+        frames.append(srgb_to_linear(srgb))
+        masks.append(m_all)
+        places.append(affine(0.0, (12.5, 21.5), (70.0 + gap + step * k, 96.0)))
+    return Shot(frames, srgb_to_linear(bg), masks, places, [0.0] * n)

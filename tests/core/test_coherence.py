@@ -118,3 +118,59 @@ def test_prediction_from_the_other_side():
         assert math.hypot(p.translation[0] - t[0], p.translation[1] - t[1]) < 1.0
     # an unmatched motion predicts nothing
     assert opposite_prior([BlobMotion(1, 0.3, (5.0, 0.0), (10.0, 10.0), 0.2, False)]) == {}
+
+
+def test_alike_deforming_walkers_get_no_vector_beyond_what_they_move(tmp_path):
+    """Two alike walker-like figures (legs swinging, so no rigid match is convincing) 110 px
+    apart, walking 15 px/frame: neither is matched to the other one. Every vector of every
+    frame, both ways, stays under 30 px (the truth stays under ~25 px) and each frame's
+    median motion is the walk."""
+    shot = sm.walkers(n=6)
+    synth.write_png_sequence(tmp_path / "f", shot.frames)
+    cache = analyze(open_sequence(tmp_path / "f"), EstimateSettings(), tmp_path / "c")
+    for i in range(len(shot.frames)):
+        m = cache.load(i)
+        assert m.mask.sum() > 0.9 * shot.masks[i].sum()
+        for fld, sign in ((m.forward, 1.0), (m.backward, -1.0)):
+            if fld is None:
+                continue
+            v = fld[m.mask]
+            assert np.linalg.norm(v, axis=-1).max() < 30.0, i
+            assert np.median(v, axis=0) == pytest.approx([15.0 * sign, 0.0], abs=1.5)
+
+
+def test_a_match_much_longer_than_its_silhouette_moved_is_not_taken():
+    """A blob whose silhouette lies 15 px on in b, 'matched' 120 px away, comes back unmatched;
+    the 15 px match and a match of a blob that the silhouette does not place stay."""
+    from core.coherence import plausible_motions
+    mask_a = np.zeros((120, 320), bool)
+    mask_a[40:84, 50:76] = True
+    mask_b = np.zeros_like(mask_a)
+    mask_b[40:84, 65:91] = True
+    la, ba = find_blobs(mask_a)
+    c = ba[0].centroid
+    far = BlobMotion(ba[0].label, 0.0, (120.0, 0.0), c, 0.8, True)
+    near = BlobMotion(ba[0].label, 0.0, (15.0, 0.0), c, 0.8, True)
+    assert not plausible_motions([far], la, ba, mask_b)[0].matched
+    assert plausible_motions([near], la, ba, mask_b)[0].matched
+    # nothing in b near the blob: no silhouette support, no bound
+    assert plausible_motions([far], la, ba, np.zeros_like(mask_b))[0].matched
+    # a prediction of a long move supports it
+    assert plausible_motions([far], la, ba, mask_b, {ba[0].label: Prior(0.0, (110.0, 0.0))})[0].matched
+
+
+def test_a_vector_much_longer_than_its_blob_moves_is_not_trusted():
+    from core.confidence import RADIUS_FACTOR, RADIUS_PX, radius_confidence
+    labels = np.zeros((60, 80), np.int32)
+    labels[10:50, 10:40] = 1
+    labels[10:50, 50:70] = 2
+    field = np.zeros((60, 80, 2), np.float32)
+    field[labels == 1] = (10.0, 0.0)
+    field[labels == 2] = (-3.0, 4.0)
+    limit = RADIUS_FACTOR * 10.0 + RADIUS_PX            # blob 1's median vector is 10 px
+    field[20:23, 20:23] = (0.0, limit + 1.0)
+    field[30, 30] = (0.0, limit - 1.0)
+    conf = radius_confidence(field, labels)
+    assert (conf[20:23, 20:23] == 0).all()
+    conf[20:23, 20:23] = 1.0
+    assert (conf == 1).all()
