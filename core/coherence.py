@@ -32,7 +32,8 @@ from .edges import box_touches_edge
 from .segment import Blob
 from .track import BlobMotion, Prior, rotation_matrix
 
-__all__ = ["opposite_prior", "plausible_radius", "plausible_motions", "implausible_sides"]
+__all__ = ["opposite_prior", "plausible_radius", "blob_radius", "plausible_motions",
+           "plausible_parts", "implausible_sides"]
 
 
 def opposite_prior(opposite: Sequence[BlobMotion]) -> Dict[int, Prior]:
@@ -69,27 +70,47 @@ def plausible_radius(prior: Optional[Prior], shift: Optional[Tuple[float, float]
     return PLAUSIBLE_FACTOR * max(support, default=0.0) + PLAUSIBLE_PX
 
 
+def blob_radius(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray,
+                prior: Optional[Prior] = None) -> Optional[float]:
+    """:func:`plausible_radius` of a blob of a moving into b: from its prediction and its
+    silhouette shift (:func:`core.coarse.silhouette_shift`, where it overlaps b's mask by at
+    least MIN_OVERLAP and the blob is not cut by the frame edge: an entering or leaving blob
+    is not where its silhouette says)."""
+    return plausible_radius(prior, _silhouette(labels_a, blob, mask_b))
+
+
+def _silhouette(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
+                ) -> Optional[Tuple[float, float]]:
+    from .coarse import MIN_OVERLAP, silhouette_shift
+    s = (None if box_touches_edge(blob.bbox, labels_a.shape)
+         else silhouette_shift(labels_a, blob, mask_b))
+    return s.translation if s is not None and s.score >= MIN_OVERLAP else None
+
+
+def plausible_parts(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray,
+                    fitted: Sequence[BlobMotion]) -> bool:
+    """Whether the motions ``fitted`` to the parts of one blob (core.objects.fit_merged) all
+    stay within the blob's :func:`blob_radius` (a walker's leg tracked on its own as a
+    template otherwise finds the other walker's)."""
+    reach = blob_radius(labels_a, blob, mask_b)
+    return reach is None or all(math.hypot(*m.translation) <= reach for m in fitted)
+
+
 def plausible_motions(motions: Sequence[BlobMotion], labels_a: np.ndarray,
                       blobs_a: Sequence[Blob], mask_b: np.ndarray,
                       priors: Optional[Mapping[int, Prior]] = None) -> List[BlobMotion]:
-    """``motions`` (rigid matches of a's blobs into b) with those that move a blob much farther
-    than anything supports set unmatched (:func:`plausible_radius`): the blob's prediction
-    (``priors``) and its silhouette shift (:func:`core.coarse.silhouette_shift`, where it
-    overlaps b's mask by at least MIN_OVERLAP and the blob is not cut by the frame edge). A blob that resembles another one far away (a
-    walker among walkers) is then left to the reverse tracking and the flow, not pasted there."""
-    from .coarse import MIN_OVERLAP, silhouette_shift
+    """``motions`` (rigid matches of a's blobs into b) with those that move a blob farther
+    than its :func:`blob_radius` set unmatched with score -1 (no placement: nothing downstream
+    takes the match up again). A blob that resembles another one far away (a walker among
+    walkers) is then left to the reverse tracking and the flow, not pasted there."""
     by_label = {b.label: b for b in blobs_a}
     out = []
     for m in motions:
         blob = by_label.get(m.label)
         if m.matched and blob is not None:
-            # a blob cut by the frame edge (entering, leaving) is not where its silhouette says
-            s = (None if box_touches_edge(blob.bbox, labels_a.shape)
-                 else silhouette_shift(labels_a, blob, mask_b))
-            shift = s.translation if s is not None and s.score >= MIN_OVERLAP else None
-            r = plausible_radius(priors.get(m.label) if priors else None, shift)
+            r = blob_radius(labels_a, blob, mask_b, priors.get(m.label) if priors else None)
             if r is not None and math.hypot(*m.translation) > r:
-                m = replace(m, matched=False)
+                m = replace(m, matched=False, score=-1.0)   # as if no placement were found
         out.append(m)
     return out
 

@@ -18,7 +18,7 @@ from typing import List, Mapping, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from .coherence import plausible_motions
+from .coherence import plausible_motions, plausible_parts
 from .errors import LocusError
 from .coarse import SmoothStart
 from .flow import local_error, refine_field, to_gray8
@@ -339,6 +339,9 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
         if fit is None:
             continue
         choice, ok, fld, fitted_motions = fit
+        if not plausible_parts(a.labels, blob, b.mask, fitted_motions):
+            motions[k] = m   # a part fitted far from where the blob's silhouette went
+            continue
         used += fitted_motions
         bx, by, bw, bh = blob.bbox
         guessed[by:by + bh, bx:bx + bw] |= (choice >= 0) & ~ok

@@ -338,16 +338,19 @@ def walkers(n: int = 6, step: float = 15.0, gap: float = 110.0, seed: int = 21) 
     ``step`` px right (the legs' swing adds at most ~9 px)."""
     bg = colour(texture(H, W, seed, 0.12, 0.42), (1.0, 0.95, 0.9))
     tex = colour(texture(48, 48, seed + 100, 0.55, 0.95), (0.95, 1.0, 0.85))
-    parts = [((26, 44), (0.0, -22.0), 0.0), ((10, 40), (-7.0, 20.0), 1.0), ((10, 40), (7.0, 20.0), -1.0)]
+    # (size, offset from the hip, swing phase, where in the texture): the legs are different
+    # parts of the cloth, the two figures the same
+    parts = [((26, 44), (0.0, -22.0), 0.0, (0, 0)), ((10, 40), (-7.0, 20.0), 1.0, (4, 27)),
+             ((10, 40), (7.0, 20.0), -1.0, (6, 37))]
     frames, masks, places = [], [], []
     for k in range(n):
         srgb = bg.copy()
         m_all = np.zeros((H, W), bool)
         for w0 in (0.0, -gap):
             hip = (70.0 + w0 + gap + step * k, 118.0)
-            for (pw, ph), (ox, oy), phase in parts:
+            for (pw, ph), (ox, oy), phase, (ty, tx) in parts:
                 swing = math.radians(15.0) * phase * math.sin(0.9 * k)
-                src = tex[:ph, :pw]
+                src = np.ascontiguousarray(tex[ty:ty + ph, tx:tx + pw])
                 if phase == 0.0:
                     a = affine(0.0, ((pw - 1) / 2, (ph - 1) / 2), (hip[0] + ox, hip[1] + oy))
                 else:  # a leg hangs from the hip and swings about it
