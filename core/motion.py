@@ -400,19 +400,20 @@ def _fill_starts(init: np.ndarray, box: tuple, grown: np.ndarray, matched: List[
 
 
 def _prefer_plain(init: np.ndarray, plain: np.ndarray, a8: np.ndarray, b8: np.ndarray,
-                  box: tuple, labels_a: np.ndarray, grown: np.ndarray, started: set) -> None:
+                  roi: tuple, labels_a: np.ndarray, started: set) -> None:
     """A started blob takes the flow from zero (``plain``) instead of its started flow
     (``init``) when that one matches b clearly better over the blob's pixels (mean
-    :func:`core.flow.local_error` below PLAIN_BETTER of the started one's). In place."""
-    e_plain, e_start = local_error(a8, b8, plain, box), local_error(a8, b8, init, box)
-    la = labels_a[box]
-    better = np.zeros(grown.shape, bool)
+    :func:`core.flow.local_error` below PLAIN_BETTER of the started one's). roi: (x, y, w, h)
+    holding the started blobs (:func:`_started_roi`). In place."""
+    x, y, rw, rh = roi
+    win = (slice(y, y + rh), slice(x, x + rw))
+    e_plain, e_start = local_error(a8, b8, plain, win), local_error(a8, b8, init, win)
+    la = labels_a[win]
+    sub, alt = init[win], plain[win]
     for lab in started:
         sel = la == lab
         if sel.any() and float(e_plain[sel].mean()) < PLAIN_BETTER * float(e_start[sel].mean()):
-            better |= grown == lab
-    sub = init[box]
-    sub[better] = plain[box][better]
+            sub[sel] = alt[sel]
 
 
 def _started_roi(blobs: List[Blob], coarse: List[BlobMotion], shape: tuple) -> tuple:
@@ -554,9 +555,9 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
         if plain is not None:
             # a start from one motion misleads the flow where the blob holds several (two
             # objects merged): the flow from zero may do better there
-            plain = refine_field(a8, b8, plain, settings.flow,
-                                 roi=_started_roi(blobs_a, coarse, (h, w)))
-            _prefer_plain(init, plain, a8, b8, box, labels_a, grown, started)
+            sroi = _started_roi(blobs_a, coarse, (h, w))
+            plain = refine_field(a8, b8, plain, settings.flow, roi=sroi)
+            _prefer_plain(init, plain, a8, b8, sroi, labels_a, started)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
     rigid = [m for m in motions if m.matched] + fitted
     by_label = {bl.label: bl for bl in blobs_a}
