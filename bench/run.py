@@ -779,6 +779,9 @@ def write_report(results: Dict, path: Path, command: str, before: Optional[Dict]
                      f"{dr['seconds']:.0f} | {'yes' if dr['finished'] else 'no'} |")
             L.append("\nTarget (issue 2): ≤ 2 GB whatever the length.")
         L.append("")
+    re_ = (sp or {}).get("real")
+    if re_:
+        L.extend(_real_speed_section(re_, sp.get("measured")))
     fo = results.get("footage")
     if fo:
         L.append("## Real footage (no ground truth; bench/footage.py, bench/noref.py)\n")
@@ -833,9 +836,65 @@ def write_report(results: Dict, path: Path, command: str, before: Optional[Dict]
         lf = ", ".join(k for k, ok in lin.items() if not ok) or "–"
         L.append(f"| {name} | {s_txt} | " + " | ".join(cells) + f" | {lf} | {SCENE_NOTES.get(name, '')} |")
     L.append(f"\n{n_ok} of {n_all} targets met (default settings).\n")
+    if re_ and re_.get("verdicts"):
+        L.append(f"Speed on real content (issue 16; {re_['clip']} upscaled to {re_['size']}, "
+                 "4K at 3840×2160; figures in the real-content speed section):\n")
+        L.append("| target | holds | measured |")
+        L.append("|---|---|---|")
+        got = {"end to end ≤ 1.5 s/frame": _f(re_.get("end_to_end_s_per_frame"), 2) + " s/frame",
+               "end to end ≤ 1.5× DIS+gather": _f(re_.get("end_to_end_over_dis_gather")) + "×",
+               "render ≤ 0.5 s/frame": _f(re_.get("render_s_per_frame"), 2) + " s/frame",
+               "estimation ≤ 1.5 s/frame": _f(re_.get("estimate_s_per_frame"), 2) + " s/frame",
+               "4K peak RSS ≤ 4 GB": ", ".join(f"{r['peak_rss_mb']:.0f} MB ({r['frames']} frames)"
+                                               for r in re_.get("k4", [])) or "–"}
+        held = 0
+        for k, v in re_["verdicts"].items():
+            cell = "not measured" if v is None else ("yes" if v else "**no**")
+            held += bool(v)
+            L.append(f"| {k} | {cell} | {got.get(k, '–')} |")
+        L.append(f"\n{held} of {len(re_['verdicts'])} speed targets met.\n")
     text = "\n".join(L) + "\n"
     path.write_text(text)
     return text
+
+
+def _real_speed_section(re_: Dict, measured: Optional[str]) -> List[str]:
+    """The real-content speed section (bench/speed_real.py figures)."""
+    L = [f"## Speed on real content at {re_['size']} ({re_['clip']}: {re_['shows']}; its "
+         f"{re_['source_size']} frames cropped to 16:9 and upscaled, {re_['frames']} frames)\n"]
+    if measured:
+        L.append(f"(Measured in an earlier run on {measured}, taken over with `--speed-from`.)\n")
+    dis = re_["dis_s_per_frame"]
+    L.append("| what | seconds per frame | ratio to DIS medium (fwd+bwd) | target (issue 16) |")
+    L.append("|---|---|---|---|")
+    L.append(f"| DIS medium, forward + backward | {_f(dis, 3)} | 1.00 | – |")
+    L.append(f"| DIS + gather blur (read, DIS both ways, 48-sample gather, write) | "
+             f"{_f(re_['dis_gather_s_per_frame'], 3)} | {_f(re_['dis_gather_s_per_frame'] / dis)} | – |")
+    if "end_to_end_s_per_frame" in re_:
+        L.append(f"| Locus end to end (`locus blur`: camera, plate, analysis, render, I/O) | "
+                 f"{_f(re_['end_to_end_s_per_frame'], 3)} | {_f(re_['end_to_end_over_dis'])} | "
+                 f"≤ 1.5 s and ≤ 1.5× DIS+gather ({_f(re_['end_to_end_over_dis_gather'])}×) |")
+        L.append(f"| Locus estimation (everything `analyze` does, per frame) | "
+                 f"{_f(re_['estimate_s_per_frame'], 3)} | {_f(re_['estimate_over_dis'])} | ≤ 1.5 s |")
+        L.append(f"| Locus render, one frame from the cache (`render_frame`: read + smear) | "
+                 f"{_f(re_['render_s_per_frame'], 3)} | {_f(re_['render_over_dis'])} | ≤ 0.5 s |")
+        L.append(f"| Locus render job (`render`: read + smear + write) | "
+                 f"{_f(re_['render_job_s_per_frame'], 3)} | {_f(re_['render_job_over_dis'])} | – |")
+        L.append(f"\n`locus blur` peak RSS at 1080p: {re_['blur_run']['peak_rss_mb']:.0f} MB.")
+    else:
+        L.append("\n`locus blur` did not finish within its time budget.")
+    if re_.get("k4"):
+        L.append("\n3840×2160 (the same clip upscaled, played back and forth to the length), "
+                 "`locus blur`:\n")
+        L.append("| frames | peak RSS (MB) | end to end s/frame | estimation s/frame | render job s/frame | finished |")
+        L.append("|---|---|---|---|---|---|")
+        for r in re_["k4"]:
+            L.append(f"| {r['frames']} | {r['peak_rss_mb']:.0f} | {_f(r.get('s_per_frame'), 2)} | "
+                     f"{_f(r.get('estimate_s_per_frame'), 2)} | {_f(r.get('render_job_s_per_frame'), 2)} | "
+                     f"{'yes' if r['finished'] else 'no: %s frames analysed' % r['analysed']} |")
+        L.append("\nTarget (issue 16): ≤ 4 GB at any length (flat with length).")
+    L.append("")
+    return L
 
 
 def _load_before(path: str) -> Optional[Dict]:
@@ -873,6 +932,9 @@ def main(argv: Optional[List[str]] = None) -> int:
                     help="seconds for the 1080p estimation timing (default 240)")
     ap.add_argument("--long-budget", type=float, default=900.0,
                     help="seconds for each 300-frame memory run (default 900)")
+    ap.add_argument("--real-frames", type=int, default=10,
+                    help="frames of the real-content 1080p speed shot (0 = skip it and 4K)")
+    ap.add_argument("--k4", default="12,36", help="lengths (frames) of the 4K memory runs ('' = skip)")
     ap.add_argument("--speed-from", help="take the speed figures from an earlier results JSON "
                     "(labelled with its date) instead of measuring them")
     ap.add_argument("--report-from", help="only rewrite the report from an earlier results JSON")
@@ -957,7 +1019,9 @@ def main(argv: Optional[List[str]] = None) -> int:
         from bench import speed
         print("bench: speed at 1920x1080", flush=True)
         results["speed"] = speed.measure(args.speed_frames, args.long, args.est_budget,
-                                         args.long_budget)
+                                         args.long_budget, real=args.real_frames > 0,
+                                         real_frames=args.real_frames,
+                                         k4=tuple(int(x) for x in args.k4.split(",") if x))
     results["seconds"] = time.time() - t_start
     results["command"] = command
     Path(args.json).write_text(json.dumps(results, indent=1, default=float))

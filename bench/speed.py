@@ -14,7 +14,10 @@ Synthetic frames (as issue 2 specifies): a textured object covering ~15 % of the
   frames analysed are reported), of ``core.pipeline.render`` streaming all frames from a motion
   cache filled with the known motion, and of a process streaming DIS over the same frames.
 
-Run alone: ``.venv/bin/python -m bench.speed [--frames 6] [--long 300]``.
+Beside it, the real-content shot (:mod:`bench.speed_real`: a real clip upscaled to 1080p, DIS +
+gather timed in the same run, and 4K peak memory at two lengths), under ``'real'``.
+
+Run alone: ``.venv/bin/python -m bench.speed [--frames 6] [--long 300] [--no-real]``.
 """
 
 from __future__ import annotations
@@ -156,8 +159,10 @@ def render_stream_main(folder: str, cache_dir: str, out: str) -> None:
 
 
 def measure(n_frames: int = 6, long: int = 300, est_budget: float = 240.0,
-            long_budget: float = 900.0, log=print) -> Dict:
-    """All speed figures (seconds per frame, MB); see the module docstring."""
+            long_budget: float = 900.0, log=print, real: bool = True,
+            real_frames: int = 10, k4: Tuple[int, ...] = (12, 36)) -> Dict:
+    """All speed figures (seconds per frame, MB); see the module docstring. real: also the
+    real-content shot and the 4K lengths ``k4`` (:mod:`bench.speed_real`), under ``'real'``."""
     from core.frames_io import open_sequence
     from core.pipeline import analyze, render_frame
     from core.settings import EstimateSettings, RenderSettings
@@ -278,6 +283,9 @@ def measure(n_frames: int = 6, long: int = 300, est_budget: float = 240.0,
                 flush=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    if real:
+        from bench import speed_real
+        res["real"] = speed_real.measure(n_frames=real_frames, k4=k4, log=log)
     return res
 
 
@@ -287,6 +295,9 @@ def main(argv: Optional[list] = None) -> int:
     ap.add_argument("--long", type=int, default=300, help="frames of the memory run (0 = skip)")
     ap.add_argument("--est-budget", type=float, default=240.0)
     ap.add_argument("--long-budget", type=float, default=900.0)
+    ap.add_argument("--no-real", action="store_true", help="skip the real-content shot and 4K")
+    ap.add_argument("--real-frames", type=int, default=10)
+    ap.add_argument("--k4", default="12,36", help="4K lengths in frames ('' = skip)")
     ap.add_argument("--dis-stream", help=argparse.SUPPRESS)
     ap.add_argument("--render-stream", nargs=3, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -296,7 +307,9 @@ def main(argv: Optional[list] = None) -> int:
     if args.render_stream:
         render_stream_main(*args.render_stream)
         return 0
-    print(json.dumps(measure(args.frames, args.long, args.est_budget, args.long_budget), indent=1))
+    k4 = tuple(int(x) for x in args.k4.split(",") if x)
+    print(json.dumps(measure(args.frames, args.long, args.est_budget, args.long_budget,
+                             real=not args.no_real, real_frames=args.real_frames, k4=k4), indent=1))
     return 0
 
 
