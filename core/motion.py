@@ -12,8 +12,9 @@ estimate_motion(i, i+1), backward fields estimate_motion(i, i-1).
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass, field, replace
-from typing import List, Mapping, Optional, Sequence, Tuple
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -76,6 +77,9 @@ class FrameData:
     gray: (H, W) float32 display gray of the whole frame (0..1).
     gray8: (H, W) uint8 of the same (what the flow runs on; None where not computed yet).
     mask: bool (H, W) moving mask; labels: int32 (H, W) and blobs: core.segment.find_blobs(mask).
+    tracks: the tracking of this frame's blobs into other frames (:func:`_track`), by the
+    other frame's FrameData (a weak reference) and the tracker's options: a pair's reverse fill
+    (b into a) and the reverse pair's own tracking are the same search, done once.
     """
 
     gray: np.ndarray
@@ -83,6 +87,21 @@ class FrameData:
     mask: np.ndarray
     labels: np.ndarray
     blobs: List[Blob]
+    tracks: Dict[int, Tuple[weakref.ref, dict, list]] = field(default_factory=dict, repr=False,
+                                                        compare=False)
+
+
+def _track(a: FrameData, b: FrameData, **options) -> list:
+    """:func:`core.track.track_blobs` of a's blobs into b (``options``: its keyword arguments;
+    None ones are left out), remembered on ``a`` for ``b`` and those options."""
+    options = {k: v for k, v in options.items() if v is not None}
+    hit = a.tracks.get(id(b))
+    if hit is not None and hit[0]() is b and hit[1] == options:
+        return list(hit[2])
+    motions = track_blobs(a.gray, a.labels, a.blobs, b.gray, b.mask, b.blobs, **options)
+    a.tracks = {k: v for k, v in a.tracks.items() if v[0]() is not None}
+    a.tracks[id(b)] = (weakref.ref(b), dict(options), motions)
+    return list(motions)
 
 
 def frame_data(frame: np.ndarray, mask: np.ndarray,
@@ -293,8 +312,7 @@ def _extend(grown: np.ndarray, moves: List[BlobMotion], blobs: List[Blob],
 
 def _reverse_motions(a: FrameData, b: FrameData) -> List[BlobMotion]:
     """The matched rigid motions of b's blobs into a (b -> a)."""
-    return [m for m in plausible_motions(track_blobs(b.gray, b.labels, b.blobs, a.gray,
-                                                     a.mask, a.blobs), b.labels, b.blobs, a.mask)
+    return [m for m in plausible_motions(_track(b, a), b.labels, b.blobs, a.mask)
             if m.matched]
 
 
@@ -498,7 +516,14 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
 
     gray_a, g8_a = side(frame_a, prep_a)
     gray_b, g8_b = side(frame_b, prep_b)
-    motions = track_blobs(gray_a, labels_a, blobs_a, gray_b, mask_b, blobs_b, priors=priors)
+    # the prepared frames (with their remembered tracking), else this pair's own
+    fa = prep_a if prep_a is not None else FrameData(gray_a, g8_a, mask_a, labels_a, blobs_a)
+    fb = prep_b if prep_b is not None else FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b)
+    if fa.mask is not mask_a and not np.array_equal(fa.mask, mask_a):
+        fa = FrameData(gray_a, g8_a, mask_a, labels_a, blobs_a)
+    if fb.mask is not mask_b and not np.array_equal(fb.mask, mask_b):
+        fb = FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b)
+    motions = _track(fa, fb, priors=priors)
     # a match that moves a blob much farther than its prediction or its silhouette says (a
     # walker matched to another walker) is not taken
     motions = plausible_motions(motions, labels_a, blobs_a, mask_b, priors)
@@ -517,8 +542,6 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     unmatched = [m.label for m in motions if not m.matched and m.label in tracked]
     fitted: List[BlobMotion] = []
     guessed = np.zeros((h, w), bool)
-    fa = FrameData(gray_a, g8_a, mask_a, labels_a, blobs_a)
-    fb = FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b)
     rev = _reverse_motions(fa, fb) if unmatched and blobs_b else []
     # merged blobs: several motions, each pixel the one that explains it
     objects = labels_a.copy()
