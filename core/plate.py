@@ -208,6 +208,10 @@ def _median(stack: np.ndarray) -> np.ndarray:
 
 #: consecutive frame pairs read to estimate the shot's noise
 NOISE_PAIRS = 4
+#: pixels of each frame the noise is measured on (at least): the frames are subsampled every
+#: max(core.segment.NOISE_STEP, sqrt(pixels / NOISE_PIXELS)) pixels both ways before encoding,
+#: so a 4K shot costs what a 1080p one does (a per-pixel statistic: the step does not bias it)
+NOISE_PIXELS = 2 ** 18
 
 
 def shot_noise(seq: FrameSequence, plate: Optional[np.ndarray] = None,
@@ -216,20 +220,22 @@ def shot_noise(seq: FrameSequence, plate: Optional[np.ndarray] = None,
     ``pairs`` evenly spaced pairs of consecutive frames (:func:`core.segment.noise_sigma`;
     with the plate, (H, W, 3|4) linear, the moving pixels are told apart better). 0 for a
     single frame. frames: the 0-based frames to take the pairs from (a shot; default all)."""
-    from .segment import display_rgb, noise_sigma
+    from .segment import NOISE_STEP, display_rgb, noise_sigma
     fr = sorted(set(int(i) for i in frames)) if frames is not None else list(range(len(seq)))
     cand = [j for j in fr[:-1] if j + 1 in set(fr)]
     if not cand:
         return 0.0
     starts = sorted(set(cand[int(round(x))] for x in np.linspace(0, len(cand) - 1,
                                                                   min(int(pairs), len(cand)))))
+    s = max(NOISE_STEP, int(round(math.sqrt(seq.info.width * seq.info.height / NOISE_PIXELS))))
     got = []
     for j in starts:
-        a = display_rgb(seq.read(j)[..., :3])
-        b = display_rgb(seq.read(j + 1)[..., :3])
+        a = display_rgb(seq.read(j)[::s, ::s, :3])
+        b = display_rgb(seq.read(j + 1)[::s, ::s, :3])
         got.append((a, b))
-    pdisp = None if plate is None else display_rgb(np.asarray(plate, np.float32)[..., :3])
-    return noise_sigma(got, pdisp)
+    pdisp = (None if plate is None
+             else display_rgb(np.asarray(plate, np.float32)[::s, ::s, :3]))
+    return noise_sigma(got, pdisp, step=1)
 
 
 def load_plate(path: "str | os.PathLike[str]", info: FrameInfo,

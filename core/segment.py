@@ -159,7 +159,7 @@ NOISE_STEP = 2
 
 
 def noise_sigma(pairs: Sequence[Tuple[np.ndarray, np.ndarray]],
-                plate_display: Optional[np.ndarray] = None) -> float:
+                plate_display: Optional[np.ndarray] = None, step: int = NOISE_STEP) -> float:
     """Standard deviation (fraction of the display range) of the footage's per-channel noise,
     from pairs of display-referred frames (:func:`display_rgb`, typically consecutive ones):
     the median absolute deviation of their per-channel difference, times 1.4826 (a Gaussian's
@@ -168,8 +168,9 @@ def noise_sigma(pairs: Sequence[Tuple[np.ndarray, np.ndarray]],
     the last estimate and, when the plate is given, those farther from it than
     max(THRESHOLD_FLOOR, 3 sigma) in either frame (a moving object); truncating a Gaussian
     there changes its MAD by under 1 %. Channels pooled in quadrature, the pairs by their
-    median. 0 without pairs."""
-    s = NOISE_STEP
+    median. 0 without pairs. step: pixels subsampled every this many both ways (1: the
+    pairs come subsampled)."""
+    s = max(1, int(step))
     var = []
     for a, b in pairs:
         a = np.asarray(a, np.float32)[::s, ::s, :3]

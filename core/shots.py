@@ -19,7 +19,7 @@ import numpy as np
 from .camera import CameraTrack, FrameCamera, Shot, check_limits, track_camera, warp_to_frame
 from .errors import LocusError
 from .frames_io import FrameSequence
-from .plate import clean_plate, load_plate, plate_frames
+from .plate import clean_plate, load_plate, plate_frames, plate_tolerance, shot_noise
 from .progress import Progress
 
 __all__ = ["clip_camera", "canvas_plate", "ShotPlates", "locked_off"]
@@ -150,8 +150,14 @@ class ShotPlates:
             if self.user_plate:
                 plate = load_plate(self.user_plate, self.seq.info)
             elif s.static:
+                # the shot's noise, measured once: the plate's tolerance and (from the cache)
+                # the segmentation threshold
+                noise = self.cache.load_noise(k)
+                if noise is None:
+                    noise = shot_noise(self.seq, frames=list(s.frames()))
+                    self.cache.save_noise(noise, k)
                 plate = clean_plate(self.seq, frames=list(s.frames()), progress=self.progress,
-                                    keep_alpha=True)
+                                    keep_alpha=True, tol=plate_tolerance(noise))
             else:
                 plate = canvas_plate(self.seq, s, progress=self.progress)
             plate = _channels(plate, channels)
