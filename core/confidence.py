@@ -109,17 +109,18 @@ def frame_confidence(display: np.ndarray, mask: np.ndarray, forward: Optional[np
 
 def blob_confidence(conf: np.ndarray, labels: np.ndarray) -> np.ndarray:
     """``conf`` with every pixel of a blob that has fewer than TRUSTED_SHARE of its pixels at
-    TRUSTED_LEVEL or more set to 0 (a new array)."""
+    TRUSTED_LEVEL or more set to 0 (a new array). Counts over the moving pixels only."""
     conf = np.array(conf, np.float32, copy=True)
     labels = np.asarray(labels)
-    n = int(labels.max()) + 1
-    if n <= 1:
+    ys, xs = np.nonzero(labels > 0)
+    if ys.size == 0:
         return conf
-    total = np.bincount(labels.ravel(), minlength=n)
-    good = np.bincount(labels.ravel(), weights=(conf >= TRUSTED_LEVEL).ravel(), minlength=n)
-    lost = good < TRUSTED_SHARE * total
-    lost[0] = False
-    conf[lost[labels]] = 0.0
+    lab = labels[ys, xs].astype(np.int64)
+    n = int(lab.max()) + 1
+    total = np.bincount(lab, minlength=n)
+    good = np.bincount(lab, weights=(conf[ys, xs] >= TRUSTED_LEVEL), minlength=n)
+    lost = (good < TRUSTED_SHARE * total)[lab]
+    conf[ys[lost], xs[lost]] = 0.0
     return conf
 
 
@@ -127,24 +128,37 @@ def limit_field(field: Optional[np.ndarray], conf: np.ndarray, labels: np.ndarra
                 ) -> Optional[np.ndarray]:
     """``field`` with each moving pixel's vector drawn towards its blob's plausible motion as
     its confidence falls (see the module docstring). labels: int (H, W) blob labels (0 = not
-    moving). Returns a new array (or None for None); unchanged where confidence is 1."""
+    moving). Returns a new array (or None for None); unchanged where confidence is 1.
+    Works on the moving pixels only, grouped by label (never a whole-frame pass per blob)."""
     if field is None:
         return None
     out = np.array(field, np.float32, copy=True)
     conf = np.asarray(conf, np.float32)
     labels = np.asarray(labels)
-    doubt = (labels > 0) & (conf < 1.0)
+    ys, xs = np.nonzero(labels > 0)
+    c0 = conf[ys, xs]
+    doubt = c0 < 1.0
     if not doubt.any():
         return out
-    conf = blob_confidence(conf, labels)
-    for lab in np.unique(labels[doubt]):
-        blob = labels == lab
-        trusted = blob & (conf >= TRUSTED_LEVEL)
-        plausible = (np.median(out[trusted], axis=0).astype(np.float32) if trusted.any()
+    lab = labels[ys, xs].astype(np.int64)
+    n = int(lab.max()) + 1
+    # blob_confidence on the moving pixels: a blob with too few trusted pixels is lost (0)
+    total = np.bincount(lab, minlength=n)
+    good = np.bincount(lab, weights=(c0 >= TRUSTED_LEVEL), minlength=n)
+    lost = good < TRUSTED_SHARE * total
+    c = np.where(lost[lab], np.float32(0.0), c0)
+    order = np.argsort(lab, kind="stable")
+    starts = np.searchsorted(lab[order], np.arange(n + 1))
+    for b in np.unique(lab[doubt]):
+        idx = order[starts[b]:starts[b + 1]]
+        cb = c[idx]
+        v = out[ys[idx], xs[idx]]
+        trusted = cb >= TRUSTED_LEVEL
+        plausible = (np.median(v[trusted], axis=0).astype(np.float32) if trusted.any()
                      else np.zeros(2, np.float32))
-        sel = blob & (conf < 1.0)
-        c = conf[sel][:, None]
-        out[sel] = c * out[sel] + (1.0 - c) * plausible
+        sel = cb < 1.0
+        w = cb[sel][:, None]
+        out[ys[idx[sel]], xs[idx[sel]]] = w * v[sel] + (1.0 - w) * plausible
     return out
 
 
