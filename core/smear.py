@@ -762,9 +762,20 @@ def object_coverage(mask: np.ndarray, forward: Optional[np.ndarray],
     if ys.size == 0:
         return out
     forward, backward = _mirror(forward, backward)
+    longest = _longest(mask, forward, backward, u0, u1, interp)
+    out[ys, xs] = _coverage_at(mask, forward, backward, ys, xs, u0, u1, interp, comet, beyond,
+                               edge_continuation, longest)
+    return out
+
+
+def _coverage_at(mask: np.ndarray, forward: np.ndarray, backward: np.ndarray, ys: np.ndarray,
+                 xs: np.ndarray, u0: float, u1: float, interp: str, comet: float,
+                 beyond: Optional[Dict[str, np.ndarray]], edge_continuation: bool,
+                 longest: float) -> np.ndarray:
+    """:func:`object_coverage` at the pixels (ys, xs) only, float32 (n,); forward and
+    backward both given (:func:`_mirror`), ``longest`` their :func:`_longest`."""
     f = np.nan_to_num(np.asarray(forward, np.float32)[ys, xs]).astype(np.float64)
     b = np.nan_to_num(np.asarray(backward, np.float32)[ys, xs]).astype(np.float64)
-    longest = _longest(mask, forward, backward, u0, u1, interp)
     k = coverage_samples(longest)
     pad = int(math.ceil(longest)) + 2
     src = _continued_mask(mask, pad, beyond, edge_continuation)
@@ -788,8 +799,7 @@ def object_coverage(mask: np.ndarray, forward: Optional[np.ndarray],
         if comet:
             cov *= 1.0 + comet * u / u1
         acc += cov
-    out[ys, xs] = (acc / k).astype(np.float32)
-    return out
+    return (acc / k).astype(np.float32)
 
 
 def _longest(mask: np.ndarray, forward: np.ndarray, backward: np.ndarray, u0: float,
@@ -840,24 +850,28 @@ def solid_interior(colour: np.ndarray, occ: np.ndarray, frame: np.ndarray, mask:
     m = np.asarray(mask, bool)
     if not m.any():
         return
-    # only where the deposits leave time over can they fall short
-    cov = object_coverage(mask, forward, backward, u0, u1, interp, comet, beyond,
-                          where=occ < np.float32(1.0 - 1e-4),
-                          edge_continuation=edge_continuation)
+    # only where the deposits leave time over can they fall short (computed at those pixels)
+    ys, xs = np.nonzero(m & (occ < np.float32(1.0 - 1e-4)))
+    if ys.size == 0:
+        return
+    fwd, bwd = _mirror(forward, backward)
+    longest = _longest(m, fwd, bwd, u0, u1, interp)
+    cov = _coverage_at(m, fwd, bwd, ys, xs, u0, u1, interp, comet, beyond, edge_continuation,
+                       longest)
     # where the object's edge passes during the exposure (coverage under 1), the part of the
     # shortfall beyond the coverage's own sampling error (one sample's share)
-    fwd, bwd = _mirror(forward, backward)
-    tol = np.float32(1.0 / coverage_samples(_longest(m, fwd, bwd, u0, u1, interp)))
+    tol = np.float32(1.0 / coverage_samples(longest))
     cov = np.where(cov < np.float32(1.0 - 1e-4), cov - tol, cov)
-    short = cov - occ
-    sel = m & (short > 0.0)
-    if not sel.any():
+    short = cov - occ[ys, xs]
+    keep = short > 0.0
+    if not keep.any():
         return
-    o = occ[sel][:, None]
+    ys, xs, short, cov = ys[keep], xs[keep], short[keep], cov[keep]
+    o = occ[ys, xs][:, None]
     eps = np.float32(SOLID_EPS)
-    own = (colour[sel] + np.maximum(eps - o, 0.0) * frame[sel]) / np.maximum(o, eps)
-    colour[sel] += short[sel][:, None] * own
-    occ[sel] = cov[sel]
+    own = (colour[ys, xs] + np.maximum(eps - o, 0.0) * frame[ys, xs]) / np.maximum(o, eps)
+    colour[ys, xs] += short[:, None] * own
+    occ[ys, xs] = cov
 
 
 def compose(colour: np.ndarray, occ: np.ndarray, fill: np.ndarray,
