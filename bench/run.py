@@ -740,6 +740,8 @@ def write_report(results: Dict, path: Path, command: str, before: Optional[Dict]
         L.append(f"| DIS medium, one call | {_f(sp['dis_s_per_call'], 3)} | – | – |")
         L.append(f"| DIS medium, forward + backward | {_f(sp['dis_s_per_frame'], 3)} | 1.00 | – |")
         L.append(f"| Locus estimation | {_f(sp['estimate_s_per_frame'], 3)} | {_f(sp['estimate_over_dis_frame'])} | ≤ 1 s |")
+        if "estimate_seq_s_per_frame" in sp:
+            L.append(f"| Locus estimation, the timed frames in one `analyze` call (in order, as `locus blur` does) | {_f(sp['estimate_seq_s_per_frame'], 3)} | {_f(sp['estimate_seq_over_dis_frame'])} | – |")
         L.append(f"| Locus render (s = τ/2), one frame from the cache (`render_frame`: read + smear) | {_f(sp['render_s_per_frame'], 3)} | {_f(sp['render_over_dis_frame'])} | ≤ 0.5 s |")
         if "render_seq_s_per_frame" in sp:
             L.append(f"| Locus render job (s = τ/2): `core.pipeline.render` of the timed frames to PNG files (read + smear + write, I/O overlapped) | {_f(sp['render_seq_s_per_frame'], 3)} | {_f(sp['render_seq_over_dis_frame'])} | ≤ 0.5 s |")
@@ -864,6 +866,10 @@ def _real_speed_section(re_: Dict, measured: Optional[str]) -> List[str]:
          f"{re_['source_size']} frames cropped to 16:9 and upscaled, {re_['frames']} frames)\n"]
     if measured:
         L.append(f"(Measured in an earlier run on {measured}, taken over with `--speed-from`.)\n")
+    if "load_average_start" in re_:
+        L.append(f"Load average (1 min) {re_['load_average_start']:.1f} at the start, "
+                 f"{re_.get('load_average_end', float('nan')):.1f} at the end: on a shared "
+                 "2-core machine the ratios to DIS (same run) are the steadier figures.\n")
     dis = re_["dis_s_per_frame"]
     L.append("| what | seconds per frame | ratio to DIS medium (fwd+bwd) | target (issue 16) |")
     L.append("|---|---|---|---|")

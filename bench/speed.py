@@ -7,6 +7,8 @@ Synthetic frames (as issue 2 specifies): a textured object covering ~15 % of the
   seconds per frame = mean over the frames with both neighbours, excluding the first call (which
   also builds the clean plate; reported apart); DIS: seconds per ``calc`` (one direction) on the same frames, and per frame (forward +
   backward, what a flow-only vector blur needs).  Stops after ``est_budget`` seconds;
+* estimation of the same frames in one ``analyze`` call (in order, as ``locus blur`` does),
+  seconds per frame (the camera pass included);
 * render: ``render_frame`` at full size, s = tau/2 (shutter 1/48 s at 24 fps);
 * preview: ``render_frame(scale=0.5)`` (960x540) from the cache;
 * memory, on a ``long``-frame sequence (default 300): peak RSS of ``python -m core blur``
@@ -217,6 +219,11 @@ def measure(n_frames: int = 6, long: int = 300, est_budget: float = 240.0,
         rest = inner or times[1:]
         res["estimate_s_per_frame"] = float(np.mean(rest)) if rest else times[0]
         res["estimate_includes_plate"] = not rest
+        # the same frames analysed in one call, in order, as `locus blur` does (each frame read
+        # and segmented once; the calls above rebuild their neighbours' data every time)
+        t = time.perf_counter()
+        analyze(seq, est, tmp / "cache_seq", frames=done)
+        res["estimate_seq_s_per_frame"] = (time.perf_counter() - t) / len(done)
         rnd = RenderSettings(shutter=1.0 / 48.0, fps=24.0)
         mid = [i for i in done if 0 < i < n_frames - 1] or done
         render_frame(seq, cache, mid[0], rnd)  # warm-up
@@ -258,7 +265,7 @@ def measure(n_frames: int = 6, long: int = 300, est_budget: float = 240.0,
         log(f"speed: render {res['render_s_per_frame']:.2f} s/frame "
             f"(a sequence to files {res['render_seq_s_per_frame']:.2f} s/frame), "
             f"preview (960x540) {res['preview_s_per_frame']:.3f} s/frame", flush=True)
-        for k in ("estimate", "render", "render_seq", "preview"):
+        for k in ("estimate", "estimate_seq", "render", "render_seq", "preview"):
             res[f"{k}_over_dis_frame"] = res[f"{k}_s_per_frame"] / res["dis_s_per_frame"]
         if long:
             py = sys.executable

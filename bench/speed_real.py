@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -156,7 +157,7 @@ def measure(clip: str = CLIP, n_frames: int = 10, k4: Sequence[int] = (12, 36),
     info = clip_info(src)
     res: Dict = {"clip": clip, "source_size": f"{info['width']}x{info['height']}",
                  "shows": info["shows"], "size": "1920x1080", "frames": n_frames,
-                 "targets": dict(TARGETS)}
+                 "targets": dict(TARGETS), "load_average_start": os.getloadavg()[0]}
     tmp = Path(tempfile.mkdtemp(prefix="locus_speed_real_"))
     try:
         fdir = tmp / "hd"
@@ -213,6 +214,7 @@ def measure(clip: str = CLIP, n_frames: int = 10, k4: Sequence[int] = (12, 36),
             shutil.rmtree(tmp / f"k4_{n}_cache", ignore_errors=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+    res["load_average_end"] = os.getloadavg()[0]
     res["verdicts"] = verdicts(res)
     return res
 
