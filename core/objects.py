@@ -55,6 +55,11 @@ WINDOW = 9
 #: a wrong one's 0.015 on the low-contrast checker card (contrast ~0.05)
 EXPLAINED = 0.3
 EXPLAINED_FLOOR = 0.008
+#: ... raised to FLOOR_K times the median residual the best candidates leave over the blob
+#: (the footage's noise and shading: ~0.015 on the rendered benchmark, ~0.001 on the tests'
+#: synthetic frames), at most FLOOR_MAX
+FLOOR_K = 1.5
+FLOOR_MAX = 0.02
 #: a joint motion is taken for a group when its residual exceeds the members' own by at most
 #: this (display gray: interpolation and noise)
 JOINT_SLACK = 0.005
@@ -76,7 +81,7 @@ COVER = 0.5
 _UNKNOWN = 0.25
 #: a matched blob whose motion explains less than this share of it may hold another object
 #: (``core.motion.PairMotion.partial``)
-PARTIAL = 0.8
+PARTIAL = 0.5
 #: at most this many pixels of a group are evaluated per candidate motion (a regular subsample)
 _SAMPLES = 20000
 
@@ -207,6 +212,37 @@ def local_residual(r: np.ndarray, support: np.ndarray, window: int = WINDOW) -> 
         return np.where(den > 0.5, num / np.maximum(den, 1e-6), np.nan).astype(np.float32)
 
 
+def zero_mean_residual(gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarray,
+                       m: BlobMotion, xs: np.ndarray, ys: np.ndarray, support: np.ndarray,
+                       window: int = WINDOW) -> np.ndarray:
+    """Local residual of motion m over a window x window neighbourhood with each image's local
+    mean taken out: ``mean |(a - mean a) - (b(T x) - mean b(T x))|`` plus the share landing off
+    b's mask times OFF_MASK, so that a change of shading as an object turns under a light (an
+    offset of the gray) does not count. xs, ys: (h, w) pixel coordinates of a box of frame a;
+    support: bool (h, w), the pixels that count; NaN where none is known."""
+    h, w = mask_b.shape
+    mx, my = moved_to(m, xs, ys)
+    mx, my = mx.astype(np.float32), my.astype(np.float32)
+    va = gray_a[np.clip(np.rint(ys).astype(np.int64), 0, h - 1),
+                np.clip(np.rint(xs).astype(np.int64), 0, w - 1)]
+    vb = _sample(gray_b, mx, my)
+    off = (_sample(mask_b.astype(np.float32), mx, my) < 0.5).astype(np.float32)
+    known = support & ~((mx < -0.5) | (mx > w - 0.5) | (my < -0.5) | (my > h - 0.5))
+    k = (window, window)
+
+    def box(v: np.ndarray) -> np.ndarray:
+        return cv2.boxFilter(np.where(known, v, 0.0).astype(np.float32), -1, k, normalize=False,
+                             borderType=cv2.BORDER_CONSTANT)
+    n = box(np.ones_like(va))
+    nz = np.maximum(n, 1e-6)
+    d = va - vb
+    md = box(d) / nz                      # mean of a - b = mean a - mean b
+    # mean |(a - b) - mean(a - b)| is approximated by the window's mean of |d - md| at the
+    # window's centre mean: exact enough for a threshold (md varies slowly)
+    r = box(np.abs(d - md)) / nz + OFF_MASK * box(off) / nz
+    return np.where(n > 0.5, r, np.nan).astype(np.float32)
+
+
 def local_contrast(gray: np.ndarray, support: np.ndarray, window: int = WINDOW) -> np.ndarray:
     """Mean absolute deviation of gray from its local mean over a window x window
     neighbourhood, counting only pixels of ``support`` (bool)."""
@@ -334,13 +370,14 @@ def group_motions(gray_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Bl
 def explained_share(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.ndarray,
                     mask_b: np.ndarray, m: BlobMotion) -> float:
     """Share of the blob's pixels (with a known residual) that motion m explains (local
-    residual at most EXPLAINED times the local contrast, as in :func:`fit_merged`)."""
+    residual at most EXPLAINED times the local contrast or FLOOR_MAX: a cheap test of whether a
+    matched blob may hold another object, lenient with rendering noise and shading)."""
     x0, y0, bw, bh = blob.bbox
     sel = labels_a[y0:y0 + bh, x0:x0 + bw] == blob.label
     ys, xs = np.mgrid[y0:y0 + bh, x0:x0 + bw].astype(np.float64)
     tol = np.maximum(EXPLAINED * local_contrast(gray_a[y0:y0 + bh, x0:x0 + bw], sel),
-                     EXPLAINED_FLOOR)
-    loc = local_residual(residual(gray_a, gray_b, mask_b, m, xs, ys), sel)
+                     FLOOR_MAX)
+    loc = zero_mean_residual(gray_a, gray_b, mask_b, m, xs, ys, sel)
     known = sel & np.isfinite(loc)
     if not known.any():
         return 1.0
@@ -379,10 +416,9 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         return None
     ys, xs = np.mgrid[y0:y0 + bh, x0:x0 + bw].astype(np.float64)
     cands: List[BlobMotion] = []
-    fits: List[np.ndarray] = []    # per candidate: where it explains the blob
+    zres: List[np.ndarray] = []    # per candidate: its zero-mean local residual
     close: List[np.ndarray] = []   # per candidate: its residual over a 3 x 3 window
-    tol = np.maximum(EXPLAINED * local_contrast(gray_a[y0:y0 + bh, x0:x0 + bw], sel),
-                     EXPLAINED_FLOOR)
+    contrast = EXPLAINED * local_contrast(gray_a[y0:y0 + bh, x0:x0 + bw], sel)
     grow = np.ones((WINDOW, WINDOW), np.uint8)
 
     def plausible(c: Optional[BlobMotion]) -> bool:
@@ -396,9 +432,9 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         # two objects do not leave their common edge unexplained); between the motions that
         # explain it, the residual over its 3 x 3 neighbourhood decides
         r = residual(gray_a, gray_b, mask_b, c, xs, ys)
-        good = (np.nan_to_num(local_residual(r, sel), nan=np.inf) <= tol).astype(np.uint8)
         cands.append(c)
-        fits.append(sel & cv2.dilate(good, grow).astype(bool))
+        zres.append(np.nan_to_num(zero_mean_residual(gray_a, gray_b, mask_b, c, xs, ys, sel),
+                                  nan=np.inf))
         close.append(np.nan_to_num(local_residual(r, sel, 3), nan=np.inf))
     for c in candidates:
         if plausible(c):
@@ -409,7 +445,16 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
     def choose(rows: List[int]) -> Tuple[np.ndarray, np.ndarray]:
         """(index into rows, explained) per pixel; where a trusted row explains a pixel, the
         others do not take it."""
-        exp = np.stack([fits[k] for k in rows])
+        z = np.stack([zres[k] for k in rows])
+        # the noise floor: the footage's own (rendering noise, shading), from what the best
+        # motions leave over the blob
+        least = z.min(axis=0)[sel]
+        least = least[np.isfinite(least)]
+        floor = float(np.clip(FLOOR_K * np.median(least), EXPLAINED_FLOOR, FLOOR_MAX)
+                      ) if least.size else EXPLAINED_FLOOR
+        tol = np.maximum(contrast, floor)
+        exp = np.stack([sel & cv2.dilate((v <= tol).astype(np.uint8), grow).astype(bool)
+                        for v in z])
         first = [n for n, k in enumerate(rows) if k < trusted]
         if first and len(first) < len(rows):
             sure = exp[first].any(axis=0)

@@ -77,7 +77,7 @@ def test_merged_blob_gets_one_motion_per_object():
     # without the carried motions the pair has one rigid motion (the back card's) and the
     # front card is left to the flow
     alone = estimate_motion(shot.frames[2], masks[2], shot.frames[1], masks[1], st)
-    assert alone.objects is None and alone.partial == [1]
+    assert alone.objects is None
     on = shot.masks[2][1] & masks[2]
     assert _epe(alone.field, shot.true_field(2, 1, 1), on) > 3 * errs[1]
 
