@@ -340,8 +340,9 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
         if blob is None:
             continue
         if m.label in unmatched:
+            # one motion alone is a non-rigid body's (left to the flow's smooth start)
             fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs,
-                             list(carry) + inverted, m)
+                             list(carry) + inverted, m, split=True)
         elif m.matched and carry:
             bx, by, bw, bh = blob.bbox
             others = [c for c in carry if bx <= c.centroid[0] < bx + bw

@@ -401,8 +401,9 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
     take it (a periodic or flat texture matches several motions). Candidates that explain no
     part worth keeping (under PART_SHARE of the blob) are dropped; pixels still unexplained
     (covered in b, or off-screen there) take the motion of the nearest explained pixel.
-    peels: how many motions may be added for the unexplained part (PEELS); split: only a fit of two motions or
-    more counts (a blob the tracker matched, tried for an object merged into it).
+    peels: how many motions may be added for the unexplained part (PEELS); split: only a fit
+    of two motions or more, one of them a given candidate, counts (objects merged: not one
+    non-rigid body that a blob's own pieces explain).
 
     Returns None when under COVER of the blob's pixels is explained; else (choice, explained,
     field, motions) over the blob's bounding box: choice int (h, w) the index into motions of
@@ -497,8 +498,10 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         rows = keep
         ch, ok = choose(rows)
         ok &= sel
-    if float(ok.sum()) < COVER * area or (split and len(rows) < 2):
+    if float(ok.sum()) < COVER * area:
         return None
+    if split and (len(rows) < 2 or not any(k < trusted for k in rows)):
+        return None   # not two objects: one, non-rigid (a rolling ball is explained piecewise)
     # the rest (covered in b, or off-screen there) takes the motion of the nearest explained pixel
     rest = sel & ~ok
     if rest.any():
