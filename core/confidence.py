@@ -5,15 +5,38 @@ p + v what frame i shows at p: the colour distance (:func:`core.segment.colour_d
 fraction of the display range) between frame i at p and the neighbour sampled (bilinear) at
 p + v is the match score. Confidence is 1 up to MATCH_TRUSTED times the segmentation
 threshold, 0 from twice that, linear between; a pixel whose target lies outside the frame
-keeps 1 (an object leaving: nothing to compare). A pixel's confidence is the lower of its two
-sides.
+keeps 1 (an object leaving: nothing to compare).
 
-Where confidence is below 1 the vector is drawn towards the plausible motion of its blob (the
-median vector of the blob's trusted pixels). A blob of which fewer than TRUSTED_SHARE of the
+The fields must also agree with each other (forward-backward consistency): p's forward vector
+v to frame i+1 lands at q = p + v, where frame i+1's backward field (towards i) should bring it
+back, ``b(q) = -v``. Their disagreement ``e = |v + b(q)|`` (pixels) is trusted fully up to
+``tol = sqrt(FB_RELATIVE (|v|^2 + |b(q)|^2) + FB_ABSOLUTE^2)`` and not at all from twice that,
+linear between (the tolerance of Sundaram et al. 2010: a fraction of the motion plus a
+pixel-level floor); the backward vector of i and frame i-1's forward field are judged alike.
+Where q falls outside the frame or outside frame i+1's moving mask, or where the reverse
+vector is not borne out itself (frame i+1 at q unlike frame i where it points back: an estimate
+gone wrong on that side, which must not discredit a right one), the match score alone judges;
+as it does at the pixels whose field is not a displacement to the neighbour (a velocity over a
+longer pose interval, with holds). A side's confidence is the lower of its match
+and its consistency; a pixel's the lower of its two sides.
+
+A vector whose target lies outside the frame has nothing in the neighbour to compare with: it is
+judged by its speed against the frame's other field at the pixel instead (an object leaving or
+entering the frame does not suddenly speed up; its direction may turn, as a pendulum's at the
+end of its swing): trusted fully while ``|v| <= (1 + OFF_FRAME_SPEEDUP) |v_other| +
+OFF_FRAME_SLACK`` and not at all from twice that excess, so a blob matched to a place
+off-screen far from where it came from is not trusted. A blob that one side does not bear out
+(fewer than TRUSTED_SHARE of its pixels trusted) while the other side does takes that side's
+motion mirrored (constant velocity), as for an object that only one neighbour explains.
+
+Where confidence is below 1 the vector is drawn towards the plausible motion of its blob: the
+mean of the blob's trusted vectors within LOCAL_RADIUS pixels (a turning or bending body, or
+two objects merged into one blob, moves differently in its parts), or the median of all its
+trusted vectors where too few are near. A blob of which fewer than TRUSTED_SHARE of the
 pixels are trusted (a region that changes without moving, such as flicker or foliage, or one
 the estimator lost) is not smeared at all: nothing the neighbours bear out says where it went.
 Otherwise
-``v' = c v + (1 - c) v_blob``, so an untrusted pixel smears like the object it belongs to,
+``v' = c v + (1 - c) v_plausible``, so an untrusted pixel smears like the object it belongs to,
 never in a long streak of its own nor as a patch pasted far from the object.
 
 Plausibility: a vector much longer than its blob's motion (longer than RADIUS_FACTOR times the
@@ -28,8 +51,9 @@ from typing import Optional, Tuple
 import cv2
 import numpy as np
 
-__all__ = ["match_confidence", "frame_confidence", "radius_confidence", "limit_field",
-           "limited_fields", "MATCH_TRUSTED"]
+__all__ = ["match_confidence", "consistency_confidence", "off_frame_confidence", "mirror_lost",
+           "frame_confidence", "radius_confidence", "limit_field", "limited_fields",
+           "MATCH_TRUSTED"]
 
 #: a match within this many segmentation thresholds is trusted fully (0 at twice as many)
 MATCH_TRUSTED = 1.0
@@ -42,6 +66,18 @@ TRUSTED_LEVEL = 0.9
 #: trusted (the tip of a bar turning about its centre moves twice the median)
 RADIUS_FACTOR = 3.0
 RADIUS_PX = 16.0
+#: an untrusted vector is drawn to the mean of the trusted ones within this many pixels ...
+LOCAL_RADIUS = 12
+#: ... where they make up this share of the square around it (else the blob's median)
+LOCAL_SHARE = 0.05
+#: forward-backward disagreement trusted fully: this fraction of the squared motion ...
+FB_RELATIVE = 0.05
+#: ... plus this many pixels (squared), under the root
+FB_ABSOLUTE = 2.0
+#: a vector leaving the frame may be faster than the other side's by this fraction of it ...
+OFF_FRAME_SPEEDUP = 1.0
+#: ... plus this many pixels
+OFF_FRAME_SLACK = 4.0
 
 
 def match_confidence(display_a: np.ndarray, display_b: np.ndarray, mask: np.ndarray,
@@ -93,6 +129,99 @@ def radius_confidence(field: Optional[np.ndarray], labels: np.ndarray) -> np.nda
         if float(v.max()) > limit:
             sub[sel] = np.where(v > limit, np.float32(0.0), np.float32(1.0))
     return conf
+
+
+def consistency_confidence(mask: np.ndarray, field: Optional[np.ndarray],
+                           reverse: Optional[np.ndarray], reverse_mask: Optional[np.ndarray],
+                           displays: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+                           threshold: Optional[float] = None) -> np.ndarray:
+    """Forward-backward consistency (H, W) float32 in [0, 1] of ``field`` (frame a -> frame b,
+    pixels, x right, y down) at the ``mask`` pixels of frame a, against ``reverse`` (frame b ->
+    frame a, at b's pixels; ``reverse_mask``: b's moving mask, where it is defined): see the
+    module docstring. 1 elsewhere, where a target lies outside the frame or b's mask, and where
+    either field is None."""
+    mask = np.asarray(mask, bool)
+    conf = np.ones(mask.shape, np.float32)
+    if field is None or reverse is None or reverse_mask is None or not mask.any():
+        return conf
+    h, w = mask.shape
+    ys, xs = np.nonzero(mask)
+    v = np.nan_to_num(np.asarray(field, np.float32)[ys, xs])
+    # the reverse field at the nearest pixel to the target: fields jump at blob edges
+    qx = np.rint(xs + v[:, 0]).astype(np.int64)
+    qy = np.rint(ys + v[:, 1]).astype(np.int64)
+    inside = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
+    qx, qy = np.clip(qx, 0, w - 1), np.clip(qy, 0, h - 1)
+    defined = inside & np.asarray(reverse_mask, bool)[qy, qx]
+    r = np.nan_to_num(np.asarray(reverse, np.float32)[qy, qx])
+    if displays is not None and threshold is not None and defined.any():
+        from .segment import colour_distance
+        da, db = (np.ascontiguousarray(d, np.float32) for d in displays)
+        bx, by = (qx + r[:, 0]).astype(np.float32), (qy + r[:, 1]).astype(np.float32)
+        back = cv2.remap(da, bx[None], by[None], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+        d = colour_distance(db[qy, qx][None], back)[0]
+        defined &= d <= MATCH_TRUSTED * float(threshold)
+    e = np.hypot(v[:, 0] + r[:, 0], v[:, 1] + r[:, 1])
+    tol = np.sqrt(FB_RELATIVE * ((v ** 2).sum(1) + (r ** 2).sum(1)) + FB_ABSOLUTE ** 2)
+    c = np.clip(2.0 - e / tol, 0.0, 1.0).astype(np.float32)
+    conf[ys, xs] = np.where(defined, c, np.float32(1.0))
+    return conf
+
+
+def off_frame_confidence(mask: np.ndarray, field: Optional[np.ndarray],
+                         other: Optional[np.ndarray]) -> np.ndarray:
+    """Confidence (H, W) float32 in [0, 1] of the ``field`` vectors at ``mask`` pixels whose
+    target lies outside the frame (1 at every other pixel): their speed against that of the
+    frame's ``other`` field at the same pixel (see the module docstring). All 1 without
+    ``other``."""
+    mask = np.asarray(mask, bool)
+    conf = np.ones(mask.shape, np.float32)
+    if field is None or other is None or not mask.any():
+        return conf
+    h, w = mask.shape
+    ys, xs = np.nonzero(mask)
+    v = np.nan_to_num(np.asarray(field, np.float32)[ys, xs])
+    tx, ty = xs + v[:, 0], ys + v[:, 1]
+    off = (tx < -0.5) | (ty < -0.5) | (tx > w - 0.5) | (ty > h - 0.5)
+    if not off.any():
+        return conf
+    ys, xs, v = ys[off], xs[off], v[off]
+    r = np.nan_to_num(np.asarray(other, np.float32)[ys, xs])
+    speed, other_speed = np.hypot(v[:, 0], v[:, 1]), np.hypot(r[:, 0], r[:, 1])
+    tol = OFF_FRAME_SPEEDUP * other_speed + OFF_FRAME_SLACK
+    conf[ys, xs] = np.clip(2.0 - (speed - other_speed) / tol, 0.0, 1.0)
+    return conf
+
+
+def _trusted_share(conf: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
+    """(n,) share of each label's pixels at TRUSTED_LEVEL or more."""
+    total = np.bincount(labels.ravel(), minlength=n)
+    good = np.bincount(labels.ravel(), weights=(conf >= TRUSTED_LEVEL).ravel(), minlength=n)
+    return good / np.maximum(total, 1)
+
+
+def mirror_lost(forward: np.ndarray, backward: np.ndarray, cf: np.ndarray, cb: np.ndarray,
+                labels: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(forward, backward, cf, cb) with each blob that one side does not bear out (under
+    TRUSTED_SHARE of its pixels trusted) and the other does given the other side's vectors
+    mirrored and their confidence (new arrays)."""
+    labels = np.asarray(labels)
+    n = int(labels.max()) + 1
+    forward, backward = np.array(forward, np.float32), np.array(backward, np.float32)
+    cf, cb = np.array(cf, np.float32), np.array(cb, np.float32)
+    if n <= 1:
+        return forward, backward, cf, cb
+    sf, sb = _trusted_share(cf, labels, n), _trusted_share(cb, labels, n)
+    for lab in range(1, n):
+        for lost, kept, c_lost, c_kept, s_lost, s_kept in (
+                (forward, backward, cf, cb, sf, sb), (backward, forward, cb, cf, sb, sf)):
+            if s_lost[lab] < TRUSTED_SHARE <= s_kept[lab]:
+                sel = labels == lab
+                lost[sel] = -kept[sel]
+                c_lost[sel] = c_kept[sel]
+                break
+    return forward, backward, cf, cb
 
 
 def frame_confidence(display: np.ndarray, mask: np.ndarray, forward: Optional[np.ndarray],
@@ -149,33 +278,70 @@ def limit_field(field: Optional[np.ndarray], conf: np.ndarray, labels: np.ndarra
     c = np.where(lost[lab], np.float32(0.0), c0)
     order = np.argsort(lab, kind="stable")
     starts = np.searchsorted(lab[order], np.arange(n + 1))
+    h, w = labels.shape
+    r = LOCAL_RADIUS
+    k = (2 * r + 1, 2 * r + 1)
     for b in np.unique(lab[doubt]):
         idx = order[starts[b]:starts[b + 1]]
-        cb = c[idx]
-        v = out[ys[idx], xs[idx]]
+        by, bx, cb = ys[idx], xs[idx], c[idx]
+        v = out[by, bx]
         trusted = cb >= TRUSTED_LEVEL
-        plausible = (np.median(v[trusted], axis=0).astype(np.float32) if trusted.any()
-                     else np.zeros(2, np.float32))
         sel = cb < 1.0
-        w = cb[sel][:, None]
-        out[ys[idx[sel]], xs[idx[sel]]] = w * v[sel] + (1.0 - w) * plausible
+        if not trusted.any():
+            plausible = np.zeros((int(sel.sum()), 2), np.float32)
+        else:
+            # the mean of the trusted vectors within LOCAL_RADIUS of each doubted pixel, on the
+            # blob's box (grown by the radius); the blob's median where too few are near
+            y0, x0 = max(int(by.min()) - r, 0), max(int(bx.min()) - r, 0)
+            y1, x1 = min(int(by.max()) + r + 1, h), min(int(bx.max()) + r + 1, w)
+            wt = np.zeros((y1 - y0, x1 - x0), np.float32)
+            vt = np.zeros((y1 - y0, x1 - x0, 2), np.float32)
+            wt[by[trusted] - y0, bx[trusted] - x0] = 1.0
+            vt[by[trusted] - y0, bx[trusted] - x0] = v[trusted]
+            num = cv2.boxFilter(vt, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+            den = cv2.boxFilter(wt, -1, k, normalize=False, borderType=cv2.BORDER_CONSTANT)
+            sy, sx = by[sel] - y0, bx[sel] - x0
+            d = den[sy, sx]
+            plausible = np.empty((int(sel.sum()), 2), np.float32)
+            plausible[:] = np.median(v[trusted], axis=0)
+            near = d >= LOCAL_SHARE * k[0] * k[1]
+            plausible[near] = num[sy[near], sx[near]] / d[near][:, None]
+        wgt = cb[sel][:, None]
+        out[by[sel], bx[sel]] = wgt * v[sel] + (1.0 - wgt) * plausible
     return out
 
 
 def limited_fields(display: np.ndarray, mask: np.ndarray, labels: np.ndarray,
                    forward: Optional[np.ndarray], next_display: Optional[np.ndarray],
                    backward: Optional[np.ndarray], prev_display: Optional[np.ndarray],
-                   threshold: float) -> Tuple[Optional[np.ndarray], Optional[np.ndarray],
-                                              np.ndarray]:
+                   threshold: float, *,
+                   next_backward: Optional[Tuple[np.ndarray, np.ndarray]] = None,
+                   prev_forward: Optional[Tuple[np.ndarray, np.ndarray]] = None
+                   ) -> Tuple[Optional[np.ndarray], Optional[np.ndarray], np.ndarray]:
     """(forward, backward, confidence) of a frame: each field limited by its own
-    :func:`match_confidence` (:func:`limit_field`), and the lower of the two (what the cache
-    keeps, :func:`frame_confidence`)."""
+    :func:`match_confidence` and, where given, its :func:`consistency_confidence`
+    (:func:`limit_field`), and the lower of the two sides (what the cache keeps).
+    next_backward / prev_forward: (field, moving mask) of frame i+1 towards i / of frame i-1
+    towards i, optionally with a third item, the (H, W) bool pixels of frame i to check."""
     ones = np.ones(np.asarray(mask).shape, np.float32)
     cf = (match_confidence(display, next_display, mask, forward, threshold)
-          if next_display is not None else ones)
+          if next_display is not None else ones.copy())
     cb = (match_confidence(display, prev_display, mask, backward, threshold)
-          if prev_display is not None else ones)
+          if prev_display is not None else ones.copy())
     cf = np.minimum(cf, radius_confidence(forward, labels))
     cb = np.minimum(cb, radius_confidence(backward, labels))
+    for conf, fld, other, disp in ((cf, forward, next_backward, next_display),
+                                   (cb, backward, prev_forward, prev_display)):
+        if other is not None:
+            at = np.asarray(mask, bool) & (other[2] if len(other) > 2 else True)
+            np.minimum(conf, consistency_confidence(
+                at, fld, other[0], other[1],
+                displays=(display, disp) if disp is not None else None, threshold=threshold),
+                out=conf)
+    if forward is not None and backward is not None:
+        cf = np.minimum(cf, off_frame_confidence(mask, forward, backward))
+        cb = np.minimum(cb, off_frame_confidence(mask, backward, forward))
+        forward, backward, cf, cb = mirror_lost(forward, backward, cf, cb,
+                                                np.where(np.asarray(mask, bool), labels, 0))
     return (limit_field(forward, cf, labels), limit_field(backward, cb, labels),
             np.minimum(blob_confidence(cf, labels), blob_confidence(cb, labels)))

@@ -179,6 +179,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                     else [scaled(carried(m), j - i) for m in before])
         return out
 
+    used: Dict[Tuple[int, int], np.ndarray] = {}   # each pair's field as frame i's analysis had it
+
     def pair(i: int, j: int, priors: Optional[dict] = None) -> Optional[PairMotion]:
         if not shots.same_shot(i, j):
             return None
@@ -195,6 +197,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             if news(cands, pm.rigid):
                 pm = estimate(i, j, priors, cands)
         final[(i, j)] = pm
+        if (i, j) not in used:
+            used[(i, j)] = np.array(pm.field, np.float32)   # as estimated, before mirroring
         if pm.objects is not None and i not in objects_of:
             if len(objects_of) >= 4:
                 del objects_of[next(iter(objects_of))]
@@ -203,6 +207,34 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
 
     def fld(pm: Optional[PairMotion]) -> Optional[np.ndarray]:
         return None if pm is None else np.asarray(pm.field, np.float32)
+
+    def forward_pair(i: int) -> Optional[PairMotion]:
+        """Frame i's motion to i+1 as its own analysis on ones estimates it: chosen with the
+        motion its backward pair predicts (core.coherence)."""
+        bwd = pair(i, i - 1) if i > 0 else None
+        return pair(i, i + 1, opposite_prior(bwd.blobs) if bwd is not None else None)
+
+    def reverse(i: int, j: int, field: Optional[np.ndarray]
+                ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """(field, mask) of frame j (= i +- 1) towards frame i as frame j's analysis estimates
+        it, for the consistency check of frame i's ``field`` towards j, and the pixels it is
+        checked at: those where ``field`` is the estimator's displacement to j (not a velocity
+        over a longer pose interval, nor a mirrored side)."""
+        if field is None or not (0 <= j < len(seq)) or not shots.same_shot(i, j):
+            return None
+        own = used.get((i, j))
+        if own is None:
+            return None
+        if (j, i) not in used:
+            if j > i:
+                pair(j, i)        # frame j's backward (its analysis estimates it first)
+            else:
+                forward_pair(j)
+        rev = used.get((j, i))
+        if rev is None:
+            return None
+        at = (np.abs(np.asarray(field, np.float32) - own) <= 1e-3).all(axis=2)
+        return rev, get(j)[1], at
 
     def trusted(i: int, m: FrameMotion) -> FrameMotion:
         # the confidence of vectors to frames i-1 / i+1 (core.confidence), and the fields
@@ -230,7 +262,11 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         nxt = frame_disp.get(i + 1) if m.forward is not None else None
         prv = frame_disp.get(i - 1) if m.backward is not None else None
         f, b, conf = limited_fields(frame_disp[i], judged, labels, m.forward, nxt, m.backward,
-                                    prv, threshold_of(i))
+                                    prv, threshold_of(i),
+                                    next_backward=(reverse(i, i + 1, m.forward)
+                                                   if nxt is not None else None),
+                                    prev_forward=(reverse(i, i - 1, m.backward)
+                                                  if prv is not None else None))
         return replace(m, forward=f, backward=b, confidence=conf)
 
     def with_shadows(i: int, m: FrameMotion) -> FrameMotion:
@@ -293,6 +329,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             del window[j]
             frame_disp.pop(j, None)
             shadows.pop(j, None)
+        for key in [k for k in used if min(k) < lo or max(k) > hi]:
+            del used[key]
         if est.holds:
             cache.save(i, with_shadows(i, trusted(i, replace(pf(i - a), camera=shots.camera(i)))))
             prog.update("analyze", done, len(todo))

@@ -62,3 +62,87 @@ def test_untrusted_vectors_smear_with_their_object_not_far_away():
     assert np.abs(bad - ref)[far].max() > 0.03
     assert np.abs(out - ref)[far].max() < 0.003
     assert np.abs(out - ref).max() < 0.1
+
+
+def _flat_pair():
+    """A flat-coloured card moving V px right over a textured backdrop, and a forward field
+    with a 12 x 12 patch 20 px too long: its targets still land on the card in frame b, so the
+    colours match, but frame b's backward field there points 10 px back, not 30."""
+    bg = texture(H, W, 1, 0.05, 0.25)
+    a, b = bg.copy(), bg.copy()
+    a[30:70, 40:90] = 0.7
+    b[30:70, 40 + int(V):90 + int(V)] = 0.7
+    mask_a = np.zeros((H, W), bool)
+    mask_a[30:70, 40:90] = True
+    mask_b = np.zeros((H, W), bool)
+    mask_b[30:70, 40 + int(V):90 + int(V)] = True
+    true = np.zeros((H, W, 2), np.float32)
+    true[mask_a] = (V, 0.0)
+    wrong = true.copy()
+    wrong[44:56, 45:57] = (V + 20.0, 0.0)
+    back_b = np.zeros((H, W, 2), np.float32)
+    back_b[mask_b] = (-V, 0.0)
+    return a, b, mask_a, mask_b, true, wrong, back_b
+
+
+def test_vectors_the_reverse_field_contradicts_are_not_trusted():
+    from core.confidence import consistency_confidence
+    a, b, mask_a, mask_b, true, wrong, back_b = _flat_pair()
+    patch = np.zeros_like(mask_a)
+    patch[44:56, 45:57] = True
+    # the colours bear the wrong patch out (flat card): the match score alone trusts it
+    assert match_confidence(display_rgb(a), display_rgb(b), mask_a, wrong, 0.078)[patch].min() == 1.0
+    c_true = consistency_confidence(mask_a, true, back_b, mask_b)
+    c_wrong = consistency_confidence(mask_a, wrong, back_b, mask_b)
+    assert c_true[mask_a].min() == 1.0
+    assert c_wrong[patch].max() == 0.0
+    assert (c_wrong[mask_a & ~patch] == 1.0).all()
+    # a target off frame b's mask (nothing to compare) and a missing reverse field: trusted
+    off = true.copy()
+    off[mask_a] = (V, 40.0)
+    assert consistency_confidence(mask_a, off, back_b, mask_b).min() == 1.0
+    assert consistency_confidence(mask_a, wrong, None, None).min() == 1.0
+
+
+def test_inconsistent_vectors_smear_with_their_object():
+    a, b, mask_a, mask_b, true, wrong, back_b = _flat_pair()
+    da, db = display_rgb(a), display_rgb(b)
+    labels = mask_a.astype(np.int32)
+    f0, _, _ = limited_fields(da, mask_a, labels, wrong, db, -true, None, 0.078)
+    f, back, conf = limited_fields(da, mask_a, labels, wrong, db, -true, None, 0.078,
+                                   next_backward=(back_b, mask_b))
+    patch = np.zeros_like(mask_a)
+    patch[44:56, 45:57] = True
+    assert np.abs(f0[patch] - wrong[patch]).max() == 0.0     # the match score alone: kept
+    assert np.abs(f[mask_a] - true[mask_a]).max() < 1e-4     # drawn to the card's motion
+    assert conf[patch].max() == 0.0 and conf[mask_a & ~patch].min() == 1.0
+
+
+def test_a_match_off_screen_is_judged_by_the_other_side():
+    """A card near the right edge moving V px right, its forward field matched 300 px away
+    (off-screen, nothing in frame b to compare): not trusted, since its backward field says
+    it came V px from the left; the forward takes the backward mirrored. A card really
+    leaving at its own speed stays trusted."""
+    from core.confidence import off_frame_confidence
+    bg = texture(H, W, 1, 0.05, 0.25)
+    a, b, prev = bg.copy(), bg.copy(), bg.copy()
+    card = texture(40, 40, 2, 0.3, 0.9)
+    a[30:70, 160:200] = card
+    prev[30:70, 160 - int(V):200 - int(V)] = card
+    b[30:70, 160 + int(V):200 + int(V)] = card
+    mask = np.zeros((H, W), bool)
+    mask[30:70, 160:200] = True
+    labels = mask.astype(np.int32)
+    true = np.zeros((H, W, 2), np.float32)
+    true[mask] = (V, 0.0)
+    far = true.copy()
+    far[mask] = (300.0, 0.0)
+    assert off_frame_confidence(mask, far, -true)[mask].max() == 0.0
+    leaving = true.copy()
+    leaving[mask] = (45.0, 0.0)   # the whole card off-screen at its own speed (45 vs 45)
+    assert off_frame_confidence(mask, leaving, -leaving)[mask].min() == 1.0
+    f, back, conf = limited_fields(display_rgb(a), mask, labels, far, display_rgb(b), -true,
+                                   display_rgb(prev), 0.078)
+    assert np.abs(f[mask] - true[mask]).max() < 1e-4
+    assert np.array_equal(back[mask], -true[mask])
+

@@ -106,15 +106,17 @@ def test_analyze_a_chunk_reads_only_its_neighbours(square_dir, tmp_path):
     seq.reads = 0
     analyze(seq, replace(est, holds=False, camera=False), tmp_path / "cache_noholds",
             frames=[2])
-    assert seq.reads == 3                                   # frames 1, 2, 3 only
+    # frames 1, 2, 3, and frame 0: frame 1's forward (chosen with what its backward
+    # predicts, core.coherence) is what frame 2's backward must agree with
+    assert seq.reads == 4
     # the automatic threshold measures the clip's noise once (NOISE_PAIRS pairs of frames)
     auto = replace(est, threshold=None, holds=False, camera=False)
     seq.reads = 0
     analyze(seq, auto, tmp_path / "cache_auto", frames=[2])
-    assert seq.reads == 3 + 2 * NOISE_PAIRS
+    assert seq.reads == 4 + 2 * NOISE_PAIRS
     seq.reads = 0
     analyze(seq, auto, tmp_path / "cache_auto", frames=[3])
-    assert seq.reads == 3
+    assert seq.reads == 4                                   # frames 1-4, noise cached
     m = cache.load(2)
     assert m.forward is not None and m.backward is not None
     # with the true plate, the mask is the square and the motion is about +-32 px in x
