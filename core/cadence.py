@@ -451,7 +451,14 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
                                guessed=guess if guess.any() else None)
     fwd, bwd = vel["fwd"], vel["bwd"]
     from .coherence import implausible_sides
-    implausible_sides(fwd, bwd, labels, prep.blobs)   # in velocities: pose intervals cancel
+    # in velocities: pose intervals cancel; the silhouette confirms a long side only where
+    # every object's target on both sides is the adjacent frame (the shot is on ones at i)
+    ones = all(sides[n][0][b.label] == i + k and dts.get(b.label, 1.0) == 1.0
+               for n, k, dts in (("fwd", 1, plan.dt_fwd), ("bwd", -1, plan.dt_bwd))
+               for b in prep.blobs)
+    implausible_sides(fwd, bwd, labels, prep.blobs,
+                      (get(i + 1)[1], get(i - 1)[1]) if ones and fwd is not None
+                      and bwd is not None else None)
     mirror_unexplained(fwd, bwd, labels)
     f = None if fwd is None else fwd.field
     b = None if bwd is None else bwd.field

@@ -87,6 +87,17 @@ def _silhouette(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
     return s.translation if s is not None and s.score >= MIN_OVERLAP else None
 
 
+def _silhouette_reach(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray) -> float:
+    """:func:`plausible_radius` of the blob's silhouette shift into b, also for a blob cut by
+    the frame edge (a pendulum hung from it: the neighbour's mask is cut alike); 0 where the
+    silhouette is not found. Only used to confirm a long move, never to reject one."""
+    from .coarse import MIN_OVERLAP, silhouette_shift
+    s = silhouette_shift(labels_a, blob, mask_b)
+    if s is None or s.score < MIN_OVERLAP:
+        return 0.0
+    return float(plausible_radius(None, s.translation))
+
+
 def plausible_parts(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray,
                     fitted: Sequence[BlobMotion]) -> bool:
     """Whether the motions ``fitted`` to the parts of one blob (core.objects.fit_merged) all
@@ -115,7 +126,9 @@ def plausible_motions(motions: Sequence[BlobMotion], labels_a: np.ndarray,
     return out
 
 
-def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blob]) -> None:
+def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blob],
+                      masks: Optional[Tuple[Optional[np.ndarray], Optional[np.ndarray]]] = None
+                      ) -> None:
     """Smooth motion across frame i: a blob whose field towards one neighbour is much longer
     than towards the other (its median vector longer than PLAUSIBLE_FACTOR times the other's
     plus PLAUSIBLE_PX, the shorter one moving at least MOVING_PX: a still side is a hold or a
@@ -123,7 +136,11 @@ def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blo
     :func:`core.motion.mirror_unexplained` gives it the other side's motion mirrored (constant
     velocity) instead of a match to something else far away. forward / backward:
     core.motion.PairMotion of frame i (or None); labels, blobs: frame i's
-    (:func:`core.segment.find_blobs`). Edits their ``unexplained`` lists in place."""
+    (:func:`core.segment.find_blobs`). masks: (next frame's, previous frame's) moving masks,
+    optional: a longer side that the blob's silhouette supports (its :func:`blob_radius` into
+    that neighbour reaches it: a pendulum speeding up through the bottom of its swing, a ball
+    dropped) is a real change of speed and is kept. Edits their ``unexplained`` lists in
+    place."""
     if forward is None or backward is None:
         return
     for blob in blobs:
@@ -133,7 +150,10 @@ def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blo
             continue
         f, b = (float(np.median(np.hypot(*np.moveaxis(pm.field[y:y + h, x:x + w][sel], -1, 0))))
                 for pm in (forward, backward))
-        for pm, long_, short in ((forward, f, b), (backward, b, f)):
+        for pm, long_, short, m_side in ((forward, f, b, masks[0] if masks else None),
+                                         (backward, b, f, masks[1] if masks else None)):
             if (short >= MOVING_PX and long_ > PLAUSIBLE_FACTOR * short + PLAUSIBLE_PX
                     and blob.label not in pm.unexplained):
+                if m_side is not None and long_ <= _silhouette_reach(labels, blob, m_side):
+                    continue            # the silhouette went that far: a real change of speed
                 pm.unexplained.append(blob.label)

@@ -339,7 +339,9 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         # backward first: the forward is chosen with the motion it predicts (core.coherence)
         bwd = pair(i, i - 1)
         fwd = pair(i, i + 1, opposite_prior(bwd.blobs) if bwd is not None else None)
-        implausible_sides(fwd, bwd, prep.labels, prep.blobs)
+        implausible_sides(fwd, bwd, prep.labels, prep.blobs,
+                          (get(i + 1)[1], get(i - 1)[1]) if fwd is not None and bwd is not None
+                          else None)
         mirror_unexplained(fwd, bwd, prep.labels)
         f, b = fld(fwd), fld(bwd)
         # the neighbours' masks are in the window already (their pairs were estimated)
