@@ -174,3 +174,16 @@ def test_a_vector_much_longer_than_its_blob_moves_is_not_trusted():
     assert (conf[20:23, 20:23] == 0).all()
     conf[20:23, 20:23] = 1.0
     assert (conf == 1).all()
+
+
+def test_a_real_speed_up_the_silhouette_confirms_is_kept(tmp_path):
+    """A square moving 6 px then 34 px a frame (a pendulum through the bottom of its swing, a
+    dropped ball): its forward side is far longer than its backward one, but its silhouette went
+    that far, so it is not taken for a wrong match and mirrored from the slow side."""
+    xs = [20.0, 26.0, 60.0, 94.0, 128.0, 162.0, 196.0]     # the plate is clean (median)
+    shot = sm._shot((60, 60), [(0.0, (x, 90.0)) for x in xs])
+    synth.write_png_sequence(tmp_path / "f", shot.frames)
+    cache = analyze(open_sequence(tmp_path / "f"), EstimateSettings(), tmp_path / "c")
+    m = cache.load(1)
+    assert np.median(m.forward[m.mask], axis=0) == pytest.approx([34.0, 0.0], abs=1.5)
+    assert np.median(m.backward[m.mask], axis=0) == pytest.approx([-6.0, 0.0], abs=1.5)
