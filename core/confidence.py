@@ -131,6 +131,19 @@ def radius_confidence(field: Optional[np.ndarray], labels: np.ndarray) -> np.nda
     return conf
 
 
+def _sample_points(image: np.ndarray, x: np.ndarray, y: np.ndarray, row: int = 4096
+                   ) -> np.ndarray:
+    """``image`` (H, W, C) float32 sampled (bilinear, edges replicated) at the points (x, y)
+    (pixels, (n,) float32) -> (n, C). The points go to cv2.remap as rows of ``row`` (a map's
+    side must stay under 32767: a 1080p object has more pixels than that)."""
+    n = x.size
+    pad = (-n) % row
+    mx = np.pad(x, (0, pad)).reshape(-1, row)
+    my = np.pad(y, (0, pad)).reshape(-1, row)
+    out = cv2.remap(image, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out.reshape(-1, image.shape[2])[:n]
+
+
 def consistency_confidence(mask: np.ndarray, field: Optional[np.ndarray],
                            reverse: Optional[np.ndarray], reverse_mask: Optional[np.ndarray],
                            displays: Optional[Tuple[np.ndarray, np.ndarray]] = None,
@@ -158,9 +171,8 @@ def consistency_confidence(mask: np.ndarray, field: Optional[np.ndarray],
         from .segment import colour_distance
         da, db = (np.ascontiguousarray(d, np.float32) for d in displays)
         bx, by = (qx + r[:, 0]).astype(np.float32), (qy + r[:, 1]).astype(np.float32)
-        back = cv2.remap(da, bx[None], by[None], cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
-        d = colour_distance(db[qy, qx][None], back)[0]
+        back = _sample_points(da, bx, by)
+        d = colour_distance(db[qy, qx][None], back[None])[0]
         defined &= d <= MATCH_TRUSTED * float(threshold)
     e = np.hypot(v[:, 0] + r[:, 0], v[:, 1] + r[:, 1])
     tol = np.sqrt(FB_RELATIVE * ((v ** 2).sum(1) + (r ** 2).sum(1)) + FB_ABSOLUTE ** 2)

@@ -146,3 +146,25 @@ def test_a_match_off_screen_is_judged_by_the_other_side():
     assert np.abs(f[mask] - true[mask]).max() < 1e-4
     assert np.array_equal(back[mask], -true[mask])
 
+
+
+def test_consistency_of_an_object_larger_than_a_remap_row():
+    """An object of more than 32767 pixels (a 1080p close-up; cv2.remap takes maps under 32767
+    a side) is judged like a small one: where frame b's backward field undoes the forward move
+    it is trusted, where it contradicts it not."""
+    from core.confidence import consistency_confidence
+    h, w = 300, 400
+    rng = np.random.default_rng(3)
+    da = rng.random((h, w, 3), dtype=np.float32)
+    db = np.roll(da, 4, axis=1)                       # b shows a moved 4 px to the right
+    mask = np.zeros((h, w), bool)
+    mask[20:280, 20:360] = True                       # 88 400 pixels
+    fwd = np.zeros((h, w, 2), np.float32)
+    fwd[mask] = (4.0, 0.0)
+    mask_b = np.roll(mask, 4, axis=1)
+    rev = np.zeros((h, w, 2), np.float32)
+    rev[mask_b] = (-4.0, 0.0)
+    rev[100:140, 104:144] = (-30.0, 0.0)              # contradicts (and is not borne out)
+    conf = consistency_confidence(mask, fwd, rev, mask_b, displays=(da, db), threshold=0.08)
+    assert float(conf[mask][:1000].min()) == 1.0
+    assert float(conf[150:250, 200:300].min()) == 1.0
