@@ -79,10 +79,12 @@ def blob_radius(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray,
     return plausible_radius(prior, _silhouette(labels_a, blob, mask_b))
 
 
-def _silhouette(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
+def _silhouette(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray, edge_ok: bool = False
                 ) -> Optional[Tuple[float, float]]:
+    """The blob's silhouette shift into b (pixels) where it overlaps b's mask by at least
+    MIN_OVERLAP; None there and, unless ``edge_ok``, for a blob cut by the frame edge."""
     from .coarse import MIN_OVERLAP, silhouette_shift
-    s = (None if box_touches_edge(blob.bbox, labels_a.shape)
+    s = (None if not edge_ok and box_touches_edge(blob.bbox, labels_a.shape)
          else silhouette_shift(labels_a, blob, mask_b))
     return s.translation if s is not None and s.score >= MIN_OVERLAP else None
 
@@ -91,11 +93,8 @@ def _silhouette_reach(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray) -> f
     """:func:`plausible_radius` of the blob's silhouette shift into b, also for a blob cut by
     the frame edge (a pendulum hung from it: the neighbour's mask is cut alike); 0 where the
     silhouette is not found. Only used to confirm a long move, never to reject one."""
-    from .coarse import MIN_OVERLAP, silhouette_shift
-    s = silhouette_shift(labels_a, blob, mask_b)
-    if s is None or s.score < MIN_OVERLAP:
-        return 0.0
-    return float(plausible_radius(None, s.translation))
+    shift = _silhouette(labels_a, blob, mask_b, edge_ok=True)
+    return 0.0 if shift is None else float(plausible_radius(None, shift))
 
 
 def plausible_parts(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray,

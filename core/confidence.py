@@ -206,11 +206,19 @@ def off_frame_confidence(mask: np.ndarray, field: Optional[np.ndarray],
     return conf
 
 
-def _trusted_share(conf: np.ndarray, labels: np.ndarray, n: int) -> np.ndarray:
-    """(n,) share of each label's pixels at TRUSTED_LEVEL or more."""
-    total = np.bincount(labels.ravel(), minlength=n)
-    good = np.bincount(labels.ravel(), weights=(conf >= TRUSTED_LEVEL).ravel(), minlength=n)
+def _trusted_share(lab: np.ndarray, c: np.ndarray, n: int) -> np.ndarray:
+    """(n,) share of each label's pixels at TRUSTED_LEVEL or more; lab, c: (m,) label and
+    confidence of the moving pixels."""
+    total = np.bincount(lab, minlength=n)
+    good = np.bincount(lab, weights=(c >= TRUSTED_LEVEL), minlength=n)
     return good / np.maximum(total, 1)
+
+
+def _moving(labels: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(ys, xs, their labels (int64), label count) of the moving pixels (labels > 0)."""
+    ys, xs = np.nonzero(labels > 0)
+    lab = labels[ys, xs].astype(np.int64)
+    return ys, xs, lab, (int(lab.max()) + 1 if lab.size else 1)
 
 
 def mirror_lost(forward: np.ndarray, backward: np.ndarray, cf: np.ndarray, cb: np.ndarray,
@@ -218,21 +226,19 @@ def mirror_lost(forward: np.ndarray, backward: np.ndarray, cf: np.ndarray, cb: n
     """(forward, backward, cf, cb) with each blob that one side does not bear out (under
     TRUSTED_SHARE of its pixels trusted) and the other does given the other side's vectors
     mirrored and their confidence (new arrays)."""
-    labels = np.asarray(labels)
-    n = int(labels.max()) + 1
     forward, backward = np.array(forward, np.float32), np.array(backward, np.float32)
     cf, cb = np.array(cf, np.float32), np.array(cb, np.float32)
+    ys, xs, lab, n = _moving(np.asarray(labels))
     if n <= 1:
         return forward, backward, cf, cb
-    sf, sb = _trusted_share(cf, labels, n), _trusted_share(cb, labels, n)
-    for lab in range(1, n):
-        for lost, kept, c_lost, c_kept, s_lost, s_kept in (
-                (forward, backward, cf, cb, sf, sb), (backward, forward, cb, cf, sb, sf)):
-            if s_lost[lab] < TRUSTED_SHARE <= s_kept[lab]:
-                sel = labels == lab
-                lost[sel] = -kept[sel]
-                c_lost[sel] = c_kept[sel]
-                break
+    ok_f = _trusted_share(lab, cf[ys, xs], n) >= TRUSTED_SHARE
+    ok_b = _trusted_share(lab, cb[ys, xs], n) >= TRUSTED_SHARE
+    for lost, kept, c_lost, c_kept, which in ((forward, backward, cf, cb, ~ok_f & ok_b),
+                                              (backward, forward, cb, cf, ~ok_b & ok_f)):
+        sel = which[lab]
+        py, px = ys[sel], xs[sel]
+        lost[py, px] = -kept[py, px]
+        c_lost[py, px] = c_kept[py, px]
     return forward, backward, cf, cb
 
 
@@ -252,15 +258,10 @@ def blob_confidence(conf: np.ndarray, labels: np.ndarray) -> np.ndarray:
     """``conf`` with every pixel of a blob that has fewer than TRUSTED_SHARE of its pixels at
     TRUSTED_LEVEL or more set to 0 (a new array). Counts over the moving pixels only."""
     conf = np.array(conf, np.float32, copy=True)
-    labels = np.asarray(labels)
-    ys, xs = np.nonzero(labels > 0)
+    ys, xs, lab, n = _moving(np.asarray(labels))
     if ys.size == 0:
         return conf
-    lab = labels[ys, xs].astype(np.int64)
-    n = int(lab.max()) + 1
-    total = np.bincount(lab, minlength=n)
-    good = np.bincount(lab, weights=(conf[ys, xs] >= TRUSTED_LEVEL), minlength=n)
-    lost = (good < TRUSTED_SHARE * total)[lab]
+    lost = (_trusted_share(lab, conf[ys, xs], n) < TRUSTED_SHARE)[lab]
     conf[ys[lost], xs[lost]] = 0.0
     return conf
 
@@ -276,17 +277,13 @@ def limit_field(field: Optional[np.ndarray], conf: np.ndarray, labels: np.ndarra
     out = np.array(field, np.float32, copy=True)
     conf = np.asarray(conf, np.float32)
     labels = np.asarray(labels)
-    ys, xs = np.nonzero(labels > 0)
+    ys, xs, lab, n = _moving(labels)
     c0 = conf[ys, xs]
     doubt = c0 < 1.0
     if not doubt.any():
         return out
-    lab = labels[ys, xs].astype(np.int64)
-    n = int(lab.max()) + 1
-    # blob_confidence on the moving pixels: a blob with too few trusted pixels is lost (0)
-    total = np.bincount(lab, minlength=n)
-    good = np.bincount(lab, weights=(c0 >= TRUSTED_LEVEL), minlength=n)
-    lost = good < TRUSTED_SHARE * total
+    # as blob_confidence: a blob with too few trusted pixels is lost (0)
+    lost = _trusted_share(lab, c0, n) < TRUSTED_SHARE
     c = np.where(lost[lab], np.float32(0.0), c0)
     order = np.argsort(lab, kind="stable")
     starts = np.searchsorted(lab[order], np.arange(n + 1))
