@@ -87,20 +87,27 @@ class FrameData:
     mask: np.ndarray
     labels: np.ndarray
     blobs: List[Blob]
-    tracks: Dict[int, Tuple[weakref.ref, dict, list]] = field(default_factory=dict, repr=False,
-                                                        compare=False)
+    tracks: Dict[int, List[Tuple[weakref.ref, dict, list]]] = field(default_factory=dict,
+                                                              repr=False, compare=False)
+
+
+#: how many trackings of a frame into one other frame (with different options: priors or
+#: none) are remembered
+TRACKS_KEPT = 3
 
 
 def _track(a: FrameData, b: FrameData, **options) -> list:
     """:func:`core.track.track_blobs` of a's blobs into b (``options``: its keyword arguments;
-    None ones are left out), remembered on ``a`` for ``b`` and those options."""
+    None ones are left out), remembered on ``a`` for ``b`` and those options (the last
+    TRACKS_KEPT option sets)."""
     options = {k: v for k, v in options.items() if v is not None}
-    hit = a.tracks.get(id(b))
-    if hit is not None and hit[0]() is b and hit[1] == options:
-        return list(hit[2])
+    hits = [e for e in a.tracks.get(id(b), ()) if e[0]() is b]
+    for hit in hits:
+        if hit[1] == options:
+            return list(hit[2])
     motions = track_blobs(a.gray, a.labels, a.blobs, b.gray, b.mask, b.blobs, **options)
-    a.tracks = {k: v for k, v in a.tracks.items() if v[0]() is not None}
-    a.tracks[id(b)] = (weakref.ref(b), dict(options), motions)
+    a.tracks = {k: v for k, v in a.tracks.items() if v and v[0][0]() is not None}
+    a.tracks[id(b)] = hits[-(TRACKS_KEPT - 1):] + [(weakref.ref(b), dict(options), motions)]
     return list(motions)
 
 
@@ -454,40 +461,56 @@ def _started_roi(blobs: List[Blob], coarse: List[BlobMotion], shape: tuple) -> t
     return x0, y0, x1 - x0, y1 - y0
 
 
-def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
-                    mask_b: np.ndarray, settings: EstimateSettings, *,
-                    prep_a: Optional[FrameData] = None,
-                    prep_b: Optional[FrameData] = None,
-                    hold_ring: Optional[int] = HOLD_RING,
-                    priors: Optional[Mapping[int, Prior]] = None,
-                    carry: Sequence[BlobMotion] = ()) -> PairMotion:
-    """Track the blobs of a into b (rotation + translation by NCC over the whole of b's moving
-    image, off-screen positions included), build the per-pixel field V, warp, and refine it with
-    the optical flow ``settings.flow``. frame_*: (H, W, 3|4) float32 linear RGB(A); mask_*: bool
-    (H, W), where the object is in each frame.
+@dataclass(eq=False)
+class TrackedPair:
+    """The first stage of :func:`estimate_motion` for one ordered pair (what the priors act
+    on): the blobs of a tracked into b, implausible matches dropped, the parts of one object
+    sharing one motion (``motions``), and the blob field they give in ``box``
+    (``start``, box coordinates, a little beyond each blob). What follows depends on these
+    motions and the carried ones only (:func:`explain_pair`), so two estimates whose priors
+    lead to the same ``motions`` give the same result. ``empty``: mask_a has no pixel (the
+    pair's motion is zero)."""
 
-    Blobs without a convincing match (two objects merged into one blob, say) are explained from
-    the other side when possible: b's blobs are tracked into a and each such pixel takes the
-    inverse motion of the b-blob whose moved footprint covers it. What is still unexplained (a
-    walker, cloth, a rolling ball) starts its flow from where its silhouette went, or from a
-    smooth field fitted to its texture's matches (:mod:`core.coarse`), and keeps the flow from
-    zero instead where that one matches b clearly better (PLAIN_BETTER); a blob not found in b
-    gets V = 0 and is left to the flow alone (the flow is then computed over the box around
-    both masks, without holding the background). Only the box
-    around both masks is converted to gray and flowed, so the cost follows the moving area.
-    Returns a :class:`PairMotion` whose field is zero outside mask_a.
+    settings: EstimateSettings
+    a: FrameData
+    b: FrameData
+    box: Tuple[slice, slice]
+    motions: List[BlobMotion]
+    grown: np.ndarray
+    start: np.ndarray
+    hold_ring: Optional[int] = HOLD_RING
+    empty: bool = False
 
-    prep_a / prep_b: optional :func:`frame_data` results of (frame_a, mask_a) / (frame_b,
-    mask_b), so that a frame's gray and blobs are computed once for its forward and backward
-    pairs (the frames and masks are then not re-read). hold_ring: when every blob is
-    explained, the background beyond this many pixels of mask_a is held during the flow
-    correction (None: never; see :data:`HOLD_RING`). priors: per label of a, the motion the
-    neighbouring frames predict (:func:`core.coherence.opposite_prior`), for the tracker to prefer
-    between candidates of similar score.
-    carry: rigid motions a -> b worked out for the neighbouring pairs (:func:`core.objects.carry`),
-    tried on blobs that no single motion explains: an object's motion from the frames where it
-    was a blob of its own, while it is merged with another.
-    """
+    def key(self) -> tuple:
+        """What the rest of the estimate depends on besides the carried motions: the motions
+        (exactly, by their repr)."""
+        return tuple(repr(m) for m in self.motions)
+
+
+@dataclass(eq=False)
+class ExplainedPair:
+    """The second stage of :func:`estimate_motion`: which blobs the rigid motions (own,
+    carried, reverse) explain, before the flow. ``blobs``, ``unexplained``, ``rigid``,
+    ``guessed``, ``objects``, ``partial`` are :class:`PairMotion`'s; ``init`` (H, W, 2) the
+    start of the flow, used up by :func:`finish_pair`."""
+
+    tracked: TrackedPair
+    init: Optional[np.ndarray]
+    blobs: list
+    unexplained: List[int]
+    rigid: list
+    guessed: Optional[np.ndarray]
+    objects: Optional[np.ndarray]
+    partial: List[int]
+
+
+def track_pair(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
+               mask_b: np.ndarray, settings: EstimateSettings, *,
+               prep_a: Optional[FrameData] = None,
+               prep_b: Optional[FrameData] = None,
+               hold_ring: Optional[int] = HOLD_RING,
+               priors: Optional[Mapping[int, Prior]] = None) -> TrackedPair:
+    """The tracking stage of :func:`estimate_motion` (its arguments but ``carry``)."""
     settings.validate()
     mask_a = np.asarray(mask_a, bool)
     mask_b = np.asarray(mask_b, bool)
@@ -495,9 +518,11 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     if frame_a.shape[:2] != (h, w) or frame_b.shape[:2] != (h, w) or mask_b.shape != (h, w):
         raise LocusError(f"estimate_motion: frames and masks differ in size "
                          f"({frame_a.shape}, {frame_b.shape}, {mask_a.shape}, {mask_b.shape})")
-    field_out = np.zeros((h, w, 2), np.float32)
     if not mask_a.any():
-        return PairMotion(field_out, [])
+        none = np.zeros((0, 0), np.int32)
+        fd = FrameData(np.zeros((h, w), np.float32), None, mask_a, none, [])
+        return TrackedPair(settings, fd, fd, (slice(0, 0), slice(0, 0)), [], none,
+                           np.zeros((0, 0, 2), np.float32), hold_ring, True)
     for prep in (prep_a, prep_b):
         if prep is not None and prep.gray.shape != (h, w):
             raise LocusError(f"estimate_motion: prepared frame is {prep.gray.shape}, "
@@ -532,9 +557,22 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     motions = group_motions(gray_a, labels_a, blobs_a, gray_b, mask_b, motions)
     # V in box coordinates (centroids shifted), a little beyond each blob
     local = [replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in motions]
-    init = np.zeros((h, w, 2), np.float32)
     grown = _grow_labels(labels_a[box], GROW)
-    init[box] = blob_field(grown, local)
+    return TrackedPair(settings, fa, fb, box, motions, grown, blob_field(grown, local), hold_ring)
+
+
+def explain_pair(t: TrackedPair, carry: Sequence[BlobMotion] = ()) -> ExplainedPair:
+    """The stage of :func:`estimate_motion` after the tracking, before the flow: merged
+    blobs fitted with several motions (``carry`` among them), the reverse fill."""
+    fa, fb, box = t.a, t.b, t.box
+    if t.empty:
+        return ExplainedPair(t, None, [], [], [], None, None, [])
+    h, w = fa.mask.shape
+    labels_a, blobs_a, blobs_b = fa.labels, fa.blobs, fb.blobs
+    motions = list(t.motions)
+    init = np.zeros((h, w, 2), np.float32)
+    init[box] = t.start
+    grown = t.grown
     # blobs the tracker left out (too many, too small: a poor plate's slivers) get no reverse
     # fill; they are the flow's alone, so the background is not held then (the flow must see
     # where they went in b). Measured on bench.speed's shot with the 30-frame median plate
@@ -552,10 +590,38 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
     if rest and rev:
         covered += _reverse_fill(init, box, grown, rest, fa, fb, rev)
     unexplained = [lab for lab in unmatched if lab not in covered]
+    rigid = [m for m in motions if m.matched] + fitted
+    by_label = {bl.label: bl for bl in blobs_a}
+    partial = [m.label for m in motions if m.matched and m.label not in covered
+               and explained_share(fa.gray, labels_a, by_label[m.label], fb.gray, fb.mask, m)
+               < PARTIAL]
+    return ExplainedPair(t, init, motions, unexplained, rigid, guessed if fitted else None,
+                         objects if fitted else None, partial)
+
+
+def finish_pair(e: ExplainedPair) -> PairMotion:
+    """The last stage of :func:`estimate_motion`: the flow correction of ``e.init`` (used up:
+    call once per :class:`ExplainedPair`)."""
+    t = e.tracked
+    fa, fb, box, settings = t.a, t.b, t.box, t.settings
+    h, w = fa.mask.shape
+    field_out = np.zeros((h, w, 2), np.float32)
+    if t.empty:
+        return PairMotion(field_out, [])
+    if e.init is None:
+        raise LocusError("finish_pair: this estimate was finished already")
+    init, e.init = e.init, None
+    mask_a, mask_b, labels_a, blobs_a = fa.mask, fb.mask, fa.labels, fa.blobs
+    gray_a, gray_b, g8_a, g8_b = fa.gray, fb.gray, fa.gray8, fb.gray8
+    y0, x0 = box[0].start, box[1].start
+    bh, bw = box[0].stop - y0, box[1].stop - x0
+    local = [replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in t.motions]
+    unexplained, motions, grown = e.unexplained, t.motions, t.grown
+    tracked = tracked_blobs(blobs_a)
     # what no rigid motion explains starts the flow from where its silhouette went; every
     # blob's flow may reach where b's mask lands when taken back by the blob's motion
     starts = (_coarse_motions(unexplained, fa, mask_b, gray_b)
-              if unexplained and blobs_b and settings.flow != "none" else [])
+              if unexplained and fb.blobs and settings.flow != "none" else [])
     coarse = [m for m, _ in starts]
     started = {m.label for m in coarse}
     explained = all(lab in started for lab in unexplained)
@@ -569,7 +635,7 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
             near = mask_a.copy()
             near[box] |= back
             roi = _roi(near, ROI_MARGIN)
-            hold = _hold(near, box, hold_ring)
+            hold = _hold(near, box, t.hold_ring)
         else:
             roi = (x0, y0, bw, bh)
             hold = None
@@ -583,13 +649,47 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
             plain = refine_field(a8, b8, plain, settings.flow, roi=sroi)
             _prefer_plain(init, plain, a8, b8, sroi, labels_a, started)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
-    rigid = [m for m in motions if m.matched] + fitted
-    by_label = {bl.label: bl for bl in blobs_a}
-    partial = [m.label for m in motions if m.matched and m.label not in covered
-               and explained_share(gray_a, labels_a, by_label[m.label], gray_b, mask_b, m)
-               < PARTIAL]
-    return PairMotion(field_out, motions, unexplained, rigid, guessed if fitted else None,
-                      objects if fitted else None, partial)
+    return PairMotion(field_out, e.blobs, e.unexplained, e.rigid, e.guessed, e.objects,
+                      e.partial)
+
+
+def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
+                    mask_b: np.ndarray, settings: EstimateSettings, *,
+                    prep_a: Optional[FrameData] = None,
+                    prep_b: Optional[FrameData] = None,
+                    hold_ring: Optional[int] = HOLD_RING,
+                    priors: Optional[Mapping[int, Prior]] = None,
+                    carry: Sequence[BlobMotion] = ()) -> PairMotion:
+    """Track the blobs of a into b (rotation + translation by NCC over the whole of b's moving
+    image, off-screen positions included), build the per-pixel field V, warp, and refine it with
+    the optical flow ``settings.flow``. frame_*: (H, W, 3|4) float32 linear RGB(A); mask_*: bool
+    (H, W), where the object is in each frame.
+
+    Blobs without a convincing match (two objects merged into one blob, say) are explained from
+    the other side when possible: b's blobs are tracked into a and each such pixel takes the
+    inverse motion of the b-blob whose moved footprint covers it. What is still unexplained (a
+    walker, cloth, a rolling ball) starts its flow from where its silhouette went, or from a
+    smooth field fitted to its texture's matches (:mod:`core.coarse`), and keeps the flow from
+    zero instead where that one matches b clearly better (PLAIN_BETTER); a blob not found in b
+    gets V = 0 and is left to the flow alone (the flow is then computed over the box around
+    both masks, without holding the background). Only the box
+    around both masks is converted to gray and flowed, so the cost follows the moving area.
+    Returns a :class:`PairMotion` whose field is zero outside mask_a.
+
+    prep_a / prep_b: optional :func:`frame_data` results of (frame_a, mask_a) / (frame_b,
+    mask_b), so that a frame's gray and blobs are computed once for its forward and backward
+    pairs (the frames and masks are then not re-read). hold_ring: when every blob is
+    explained, the background beyond this many pixels of mask_a is held during the flow
+    correction (None: never; see :data:`HOLD_RING`). priors: per label of a, the motion the
+    neighbouring frames predict (:func:`core.coherence.opposite_prior`), for the tracker to prefer
+    between candidates of similar score.
+    carry: rigid motions a -> b worked out for the neighbouring pairs (:func:`core.objects.carry`),
+    tried on blobs that no single motion explains: an object's motion from the frames where it
+    was a blob of its own, while it is merged with another.
+    """
+    return finish_pair(explain_pair(track_pair(frame_a, mask_a, frame_b, mask_b, settings,
+                                               prep_a=prep_a, prep_b=prep_b,
+                                               hold_ring=hold_ring, priors=priors), carry))
 
 
 def mirror_unexplained(forward: Optional[PairMotion], backward: Optional[PairMotion],

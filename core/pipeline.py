@@ -28,7 +28,8 @@ from .errors import Cancelled, LocusError
 from .files import top_missing
 from .frames_io import (FrameSequence, PathLike, check_output_location, file_digest,
                         open_sequence, write_image)
-from .motion import PairMotion, estimate_motion, frame_data, mirror_unexplained
+from .motion import (ExplainedPair, PairMotion, TrackedPair, explain_pair, finish_pair,
+                     frame_data, mirror_unexplained, track_pair)
 from .objects import carried, carry, invert, news, scaled
 from .plate import load_plate, match_exposure, shot_noise
 from .shadow import separate_shadows, track_shadows
@@ -146,25 +147,49 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
     # pair i-1 -> i, carried on or inverted. Only estimates made without such motions ("raw")
     # are carried, and they are made when frame i needs them, so that frame i's analysis
     # depends on the frames it reads and not on which frames were analysed before it.
-    raw: Dict[tuple, PairMotion] = {}
+    # Each estimate goes through core.motion's three stages, each done once for what it
+    # depends on: the tracking per (pair, priors); what follows per (pair, the tracked
+    # motions, the carried ones), so priors that do not change the tracking share it; the
+    # flow only for the estimates a frame keeps (a raw one superseded by its re-estimate with
+    # carried motions, or wanted for its rigid motions only, is never flowed). The results
+    # are shared, never edited in place.
+    tracked: Dict[tuple, TrackedPair] = {}
+    explained: Dict[tuple, ExplainedPair] = {}
+    finished: Dict[tuple, PairMotion] = {}
     final: Dict[Tuple[int, int], PairMotion] = {}
     objects_of: Dict[int, np.ndarray] = {}    # frame -> its blob labels, merged blobs split
 
-    def estimate(i: int, j: int, priors: Optional[dict], cands: Sequence = ()) -> PairMotion:
-        fa, ma, pa = get(i)
-        fb, mb, pb = get(j)
-        # estimate_motion's field is zero outside ma
-        return estimate_motion(fa, ma, fb, mb, est, prep_a=pa, prep_b=pb, priors=priors,
-                               carry=cands)
-
-    def raw_pair(i: int, j: int, priors: Optional[dict] = None) -> PairMotion:
-        key = (i, j, None if not priors else tuple(sorted((k, repr(v))
+    def explain(i: int, j: int, priors: Optional[dict], cands: Sequence = ()
+                ) -> Tuple[ExplainedPair, tuple]:
+        """The pair i -> j tracked with ``priors`` and explained with the carried motions
+        ``cands`` (before the flow), and the key of the estimate it gives."""
+        tk = (i, j, None if not priors else tuple(sorted((k, repr(v))
                                                           for k, v in priors.items())))
-        if key not in raw:
-            if len(raw) >= 8:
-                del raw[next(iter(raw))]
-            raw[key] = estimate(i, j, priors)
-        return raw[key]
+        t = tracked.get(tk)
+        if t is None:
+            fa, ma, pa = get(i)
+            fb, mb, pb = get(j)
+            t = tracked[tk] = track_pair(fa, ma, fb, mb, est, prep_a=pa, prep_b=pb,
+                                         priors=priors)
+        ek = (i, j, t.key(), tuple(repr(m) for m in cands))
+        if ek not in explained:
+            explained[ek] = explain_pair(t, cands)
+        return explained[ek], ek
+
+    def finish(e: ExplainedPair, ek: tuple) -> PairMotion:
+        """The estimate (with the flow) of an explained pair, once."""
+        if ek not in finished:
+            finished[ek] = finish_pair(e)   # its field is zero outside frame i's mask
+        return finished[ek]
+
+    def forget(lo: int, hi: int) -> None:
+        """Drop the estimates of pairs with a frame outside lo..hi (no longer in memory)."""
+        for memo in (tracked, explained, finished):
+            for key in [k for k in memo if min(k[:2]) < lo or max(k[:2]) > hi]:
+                del memo[key]
+
+    def raw_pair(i: int, j: int) -> ExplainedPair:
+        return explain(i, j, None)[0]
 
     def carried_into(i: int, j: int) -> list:
         """Motions for the pair i -> j from the raw pairs i -> k (k on the other side) and
@@ -191,14 +216,14 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             return final[(i, j)]
         for key in [key for key in final if key[0] != i]:
             del final[key]
-        pm = raw_pair(i, j, priors)
-        if pm.unexplained or pm.partial or pm.guessed is not None:
+        e, ek = explain(i, j, priors)
+        if e.unexplained or e.partial or e.guessed is not None:
             cands = carried_into(i, j)
-            if news(cands, pm.rigid):
-                pm = estimate(i, j, priors, cands)
-        final[(i, j)] = pm
+            if news(cands, e.rigid):
+                e, ek = explain(i, j, priors, cands)
+        pm = final[(i, j)] = finish(e, ek)
         if (i, j) not in used:
-            used[(i, j)] = np.array(pm.field, np.float32)   # as estimated, before mirroring
+            used[(i, j)] = pm.field   # as estimated, before mirroring (never edited in place)
         if pm.objects is not None and i not in objects_of:
             if len(objects_of) >= 4:
                 del objects_of[next(iter(objects_of))]
@@ -331,6 +356,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             shadows.pop(j, None)
         for key in [k for k in used if min(k) < lo or max(k) > hi]:
             del used[key]
+        forget(lo, hi)
         if est.holds:
             cache.save(i, with_shadows(i, trusted(i, replace(pf(i - a), camera=shots.camera(i)))))
             prog.update("analyze", done, len(todo))
@@ -339,6 +365,10 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         # backward first: the forward is chosen with the motion it predicts (core.coherence)
         bwd = pair(i, i - 1)
         fwd = pair(i, i + 1, opposite_prior(bwd.blobs) if bwd is not None else None)
+        # the estimates are kept for the neighbours' analyses: edited here on copies
+        fwd, bwd = (None if pm is None else replace(pm, field=pm.field.copy(),
+                                                    unexplained=list(pm.unexplained))
+                    for pm in (fwd, bwd))
         implausible_sides(fwd, bwd, prep.labels, prep.blobs,
                           (get(i + 1)[1], get(i - 1)[1]) if fwd is not None and bwd is not None
                           else None)
