@@ -26,7 +26,7 @@ from .flow import local_error, refine_field, to_gray8
 from .segment import Blob, display_gray, find_blobs
 from .settings import EstimateSettings
 from .objects import PARTIAL, distinct, explained_share, fit_merged, group_motions, invert
-from .track import BlobMotion, Prior, blob_field, track_blobs, tracked_blobs
+from .track import BlobMotion, Prior, Target, blob_field, track_blobs, tracked_blobs
 
 #: the blob field is extended this many pixels beyond each blob, so that the flow composition
 #: V(x + r) can sample it just outside the mask (the field is still zeroed outside mask_a);
@@ -80,6 +80,7 @@ class FrameData:
     tracks: the tracking of this frame's blobs into other frames (:func:`_track`), by the
     other frame's FrameData (a weak reference) and the tracker's options: a pair's reverse fill
     (b into a) and the reverse pair's own tracking are the same search, done once.
+    target(): the frame prepared for the tracker to search (its blobs' and the other frames').
     """
 
     gray: np.ndarray
@@ -89,6 +90,13 @@ class FrameData:
     blobs: List[Blob]
     tracks: Dict[int, List[Tuple[weakref.ref, dict, list]]] = field(default_factory=dict,
                                                               repr=False, compare=False)
+    _target: Optional[Target] = field(default=None, repr=False, compare=False)
+
+    def target(self) -> Target:
+        """This frame as the tracker searches it (:class:`core.track.Target`), made once."""
+        if self._target is None:
+            self._target = Target(self.gray, self.mask)
+        return self._target
 
 
 #: how many trackings of a frame into one other frame (with different options: priors or
@@ -105,7 +113,8 @@ def _track(a: FrameData, b: FrameData, **options) -> list:
     for hit in hits:
         if hit[1] == options:
             return list(hit[2])
-    motions = track_blobs(a.gray, a.labels, a.blobs, b.gray, b.mask, b.blobs, **options)
+    motions = track_blobs(a.gray, a.labels, a.blobs, b.gray, b.mask, b.blobs, **options,
+                          target=b.target())
     a.tracks = {k: v for k, v in a.tracks.items() if v and v[0][0]() is not None}
     a.tracks[id(b)] = hits[-(TRACKS_KEPT - 1):] + [(weakref.ref(b), dict(options), motions)]
     return list(motions)
@@ -349,7 +358,7 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
         if m.label in unmatched:
             # one motion alone is a non-rigid body's (left to the flow's smooth start)
             fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs,
-                             list(carry) + inverted, m, split=True)
+                             list(carry) + inverted, m, split=True, target=b.target())
         elif m.matched and carry:
             bx, by, bw, bh = blob.bbox
             others = [c for c in carry if bx <= c.centroid[0] < bx + bw

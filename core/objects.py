@@ -38,7 +38,7 @@ import cv2
 import numpy as np
 
 from .segment import Blob, find_blobs
-from .track import BlobMotion, track_blobs
+from .track import BlobMotion, Target, track_blobs
 
 __all__ = ["residual", "local_residual", "local_contrast", "group_motions", "fit_merged", "invert",
            "moved_to", "about", "carried", "mirrored", "scaled", "carry", "news", "distinct",
@@ -388,7 +388,8 @@ def explained_share(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b
 
 def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.ndarray,
                mask_b: np.ndarray, blobs_b: Sequence[Blob], candidates: Sequence[BlobMotion],
-               own: Optional[BlobMotion] = None, peels: int = PEELS, split: bool = False
+               own: Optional[BlobMotion] = None, peels: int = PEELS, split: bool = False,
+               target: Optional[Target] = None
                ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, List[BlobMotion]]]:
     """Several rigid motions for one blob of a (two objects merged into one silhouette).
 
@@ -403,7 +404,8 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
     (covered in b, or off-screen there) take the motion of the nearest explained pixel.
     peels: how many motions may be added for the unexplained part (PEELS); split: only a fit
     of two motions or more, one of them a given candidate, counts (objects merged: not one
-    non-rigid body that a blob's own pieces explain).
+    non-rigid body that a blob's own pieces explain). target: frame b prepared for the
+    tracker (:class:`core.track.Target`), if at hand.
 
     Returns None when under COVER of the blob's pixels is explained; else (choice, explained,
     field, motions) over the blob's bounding box: choice int (h, w) the index into motions of
@@ -480,7 +482,8 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         full[y0:y0 + bh, x0:x0 + bw] = part
         plabels, pblobs = find_blobs(full)
         pb = max(pblobs, key=lambda b: b.area)
-        m = track_blobs(gray_a, plabels, [pb], gray_b, mask_b, blobs_b, min_score=0.0)[0]
+        m = track_blobs(gray_a, plabels, [pb], gray_b, mask_b, blobs_b, min_score=0.0,
+                        target=target)[0]
         if not plausible(m):
             break
         add(m)

@@ -59,7 +59,14 @@ there are more than a few, none below ``MIN_SHARE`` of the largest), each agains
 with score -1 (flow only), see :func:`tracked_blobs`. Measured at 1080p on bench.speed's shot
 with a 30-frame median plate (~30-40 blobs per frame): tracking cost bounded to ~1.5x the
 one-blob case, and the object's EPE is lower than with every blob tracked (slivers are not
-"matched" to wrong places).
+"matched" to wrong places). ``reach`` (per blob, how far its centroid may have moved) bounds
+the search to those placements.
+
+Cost of one score map: the template terms are zero off the blob's support, so each rendition
+is kept cut to the support's bounding box (a walker fills about a tenth of its square window)
+and correlated with the part of b's planes its placements see; b's mask under the whole window
+(eq. 4's denominator) is a box sum. Frame b's planes at every reduction (:class:`Target`)
+depend on b alone and are made once per frame by the caller.
 
 Images: ``image_a`` / ``image_b`` are grayscale float32 (H, W) *frames* (display gray, e.g.
 :func:`core.segment.display_gray`); the moving images I_m are formed here by zeroing everything
@@ -81,7 +88,8 @@ import numpy as np
 from .edges import box_touches_edge
 from .segment import Blob
 
-__all__ = ["BlobMotion", "Prior", "track_blobs", "blob_field", "rotation_matrix", "tracked_blobs"]
+__all__ = ["BlobMotion", "Prior", "Target", "track_blobs", "blob_field", "rotation_matrix",
+           "tracked_blobs"]
 
 #: least score (silhouette NCC x texture zero-mean NCC) of a convincing match
 MIN_SCORE = 0.6
@@ -231,9 +239,17 @@ _RIM = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
 class _Rendition:
     """A template at one level and angle, with what the score needs: the blob's support
     ``sup``, the known part of the window ``known``, the texture weights ``core`` (the support
-    without its one-pixel rim) and the core's mean-free values times the weights."""
+    without its one-pixel rim) and the core's mean-free values times the weights. All but
+    ``known`` are zero off the support, so they are kept cut to the support's bounding box
+    ``box`` = (x, y, w, h) inside the n x n window (a walker fills a tenth of its square
+    window: the correlations cost that much less); ``known`` is None when it is one over the
+    whole window (the template on screen: its correlation is then a box sum)."""
 
-    def __init__(self, tpl: np.ndarray, known: np.ndarray, sup: np.ndarray):
+    def __init__(self, tpl: np.ndarray, known: Optional[np.ndarray], sup: np.ndarray, n: int,
+                 at: Tuple[int, int] = (0, 0)):
+        """tpl, sup: the blob's gray and support cut to a box at ``at`` = (x, y) inside the
+        n x n window, zero around the support within the box (one pixel at least, unless the
+        box meets the window's edge); known: n x n, or None where it is one everywhere."""
         # at reduced levels (and after rotation) pixels are fractions of blob: the value of the
         # blob at a pixel is tpl / sup, weighed by the (fractional) support
         value = np.where(sup > 1e-3, tpl / np.maximum(sup, 1e-3), 0.0)
@@ -246,15 +262,24 @@ class _Rendition:
         sc = float(core.sum())
         mean = float((core * value).sum()) / sc if sc > 0 else 0.0
         t = np.where(core > 0, value - mean, 0.0).astype(np.float32)
-        self.n = tpl.shape[0]
-        self.sup = sup.astype(np.float32)
-        self.known = known.astype(np.float32)
-        self.core = core
-        self.ct = (core * t).astype(np.float32)
-        self.ct2 = (core * t * t).astype(np.float32)
-        self.sum_sup = float(self.sup.sum())
+        self.n = n
+        sup = sup.astype(np.float32)
+        ct2 = (core * t * t).astype(np.float32)
+        bx, by, bw, bh = cv2.boundingRect((sup != 0).astype(np.uint8))
+        if bw == 0 or bh == 0:
+            bx, by, bw, bh = 0, 0, 1, 1
+        self.box = (bx + at[0], by + at[1], bw, bh)
+        cut = (slice(by, by + bh), slice(bx, bx + bw))
+        self.sup = np.ascontiguousarray(sup[cut])
+        if known is not None and float(known.min()) >= 1.0 - 1e-6:
+            known = None
+        self.known = None if known is None else known.astype(np.float32)
+        self.core = np.ascontiguousarray(core[cut])
+        self.ct = np.ascontiguousarray((core * t).astype(np.float32)[cut])
+        self.ct2 = np.ascontiguousarray(ct2[cut])
+        self.sum_sup = float(sup.sum())
         self.sum_core = sc
-        var = float(self.ct2.astype(np.float64).sum()) / sc if sc > 0 else 0.0
+        var = float(ct2.astype(np.float64).sum()) / sc if sc > 0 else 0.0
         self.textured = math.sqrt(max(var, 0.0)) >= _TEXTURE_STD
         self.empty = self.sum_sup < 1.0 or sc <= 0
 
@@ -301,25 +326,55 @@ class _Template:
                                     for a in self._levels[1])
         return self._levels[f]
 
+    def _support_box(self, f: int) -> Tuple[int, int, int, int]:
+        """(x, y, w, h) of the support's bounding box at reduction f."""
+        key = ("box", f)
+        if key not in self._levels:
+            sup = self.level(f)[2]
+            self._levels[key] = cv2.boundingRect((sup != 0).astype(np.uint8))
+        return self._levels[key]
+
     def rotated(self, angle: float, f: int) -> _Rendition:
         """The rendition at reduction f rotated about the blob centroid by angle (clockwise
-        positive)."""
+        positive). Only the box around the (rotated) support is resampled."""
         key = (f, round(angle, 9))
         if key not in self._rot:
             tpl, known, sup = self.level(f)
+            n = tpl.shape[0]
+            bx, by, bw, bh = self._support_box(f)
             if angle != 0.0:
                 c = (_to_level(self.center[0], f), _to_level(self.center[1], f))
                 m = cv2.getRotationMatrix2D(c, -math.degrees(angle), 1.0)
-                n = tpl.shape[0]
+                # where the support's box lands (bilinear reach and the erosion's margin: 2 px)
+                xs = np.array([bx - 1, bx + bw, bx - 1, bx + bw], np.float64)
+                ys = np.array([by - 1, by - 1, by + bh, by + bh], np.float64)
+                px = m[0, 0] * xs + m[0, 1] * ys + m[0, 2]
+                py = m[1, 0] * xs + m[1, 1] * ys + m[1, 2]
+                x0 = max(int(math.floor(px.min())) - 1, 0)
+                y0 = max(int(math.floor(py.min())) - 1, 0)
+                x1 = min(int(math.ceil(px.max())) + 2, n)
+                y1 = min(int(math.ceil(py.max())) + 2, n)
+                x1, y1 = max(x1, x0 + 1), max(y1, y0 + 1)
+                mc = m.copy()
+                mc[0, 2] -= x0
+                mc[1, 2] -= y0
 
-                def rot(a: np.ndarray, border: float) -> np.ndarray:
-                    return cv2.warpAffine(a, m, (n, n), flags=cv2.INTER_LINEAR,
+                def rot(a: np.ndarray, mat: np.ndarray, size: Tuple[int, int], border: float
+                        ) -> np.ndarray:
+                    return cv2.warpAffine(a, mat, size, flags=cv2.INTER_LINEAR,
                                           borderMode=cv2.BORDER_CONSTANT, borderValue=border)
-                tpl, sup = rot(tpl, 0.0), rot(sup, 0.0)
-                known = rot(known, 0.0 if self.edge else 1.0)
+                tpl = rot(tpl, mc, (x1 - x0, y1 - y0), 0.0)
+                sup = rot(sup, mc, (x1 - x0, y1 - y0), 0.0)
+                known = rot(known, m, (n, n), 0.0) if self.edge else None
+            else:
+                x0, y0 = max(bx - 1, 0), max(by - 1, 0)
+                x1, y1 = min(bx + bw + 1, n), min(by + bh + 1, n)
+                x1, y1 = max(x1, x0 + 1), max(y1, y0 + 1)
+                tpl, sup = tpl[y0:y1, x0:x1], sup[y0:y1, x0:x1]
+                known = known if self.edge else None
             if len(self._rot) > 64:
                 self._rot.clear()
-            self._rot[key] = _Rendition(tpl, known, sup)
+            self._rot[key] = _Rendition(tpl, known, sup, n, (x0, y0))
         return self._rot[key]
 
 
@@ -338,7 +393,7 @@ def _central(tp: "_Template", angle: float, half: int) -> Tuple["_Rendition", in
         m = cv2.getRotationMatrix2D((cx - ix, cy - iy), -math.degrees(angle), 1.0)
         parts = [cv2.warpAffine(a, m, (n, n), flags=cv2.INTER_LINEAR,
                                 borderMode=cv2.BORDER_CONSTANT, borderValue=0.0) for a in parts]
-    return _Rendition(*parts), ix, iy
+    return _Rendition(parts[0], parts[1], parts[2], 2 * half + 1), ix, iy
 
 
 class _Level:
@@ -346,8 +401,10 @@ class _Level:
     through a virtual zero padding of ``pad`` pixels on every side, so that templates may be
     placed partly off-screen. Positions are template top-left corners in padded coordinates."""
 
-    def __init__(self, img: np.ndarray, msk: np.ndarray, vis: np.ndarray, pad: int):
-        self.planes = (img, msk, vis)
+    def __init__(self, img: np.ndarray, msk: np.ndarray,
+                 vis: Tuple[np.ndarray, np.ndarray], pad: int):
+        self.planes = (img, msk)
+        self.vis = vis   # (rows, columns): on-screen share, separable
         self.pad = pad
         self.shape = (img.shape[0] + 2 * pad, img.shape[1] + 2 * pad)
 
@@ -368,37 +425,69 @@ class _Level:
                 a[uy0 + p - y0:uy1 + p - y0, ux0 + p - x0:ux1 + p - x0] = \
                     plane[uy0:uy1, ux0:ux1]
             out.append(a)
-        img, msk = out[0], out[1]
+        img, msk = out
+        vy, vx = (np.zeros(y1 - y0, np.float32), np.zeros(x1 - x0, np.float32))
+        if ux1 > ux0 and uy1 > uy0:
+            vy[uy0 + p - y0:uy1 + p - y0] = self.vis[0][uy0:uy1]
+            vx[ux0 + p - x0:ux1 + p - x0] = self.vis[1][ux0:ux1]
+        vis = np.outer(vy, vx)
         # at reduced levels the mask is fractional: b's value at a pixel is img / msk with
         # weight msk, so the weighted sum of squares needs img^2 / msk (computed on the crop
         # only: most of a level is never visited)
         sq = np.where(msk > 1e-3, img * img / np.maximum(msk, 1e-3), 0.0).astype(np.float32)
-        return img, msk, out[2], sq, x0, y0
+        return img, msk, vis, sq, x0, y0
+
+
+class Target:
+    """Frame b as :func:`track_blobs` searches it: its moving image (display gray, zero outside
+    its moving mask), mask and on-screen indicator at reductions by powers of two (up to
+    ``_COARSE_MAX_FACTOR``), built on demand. It depends on frame b alone, so a frame tracked
+    into from several blobs or frames is prepared once (``track_blobs(..., target=)``).
+    image_b: (H, W) float32 display gray; mask_b: bool (H, W)."""
+
+    def __init__(self, image_b: np.ndarray, mask_b: np.ndarray):
+        image_b = np.asarray(image_b, np.float32)
+        mask_b = np.asarray(mask_b, bool)
+        h, w = image_b.shape
+        self.shape = (h, w)
+        mult = _COARSE_MAX_FACTOR
+        eh, ew = (-h) % mult, (-w) % mult
+
+        def grow(a: np.ndarray) -> np.ndarray:
+            if eh == 0 and ew == 0:
+                return a
+            return cv2.copyMakeBorder(a, 0, eh, 0, ew, cv2.BORDER_CONSTANT, value=0.0)
+        moving = np.where(mask_b, image_b, np.float32(0.0)).astype(np.float32)
+        self._planes = {1: (grow(moving), grow(mask_b.astype(np.float32)))}
+        self.any = bool(mask_b.any())
+
+    def planes(self, f: int) -> Tuple[np.ndarray, np.ndarray, Tuple[np.ndarray, np.ndarray]]:
+        """(moving image, mask, on-screen) at reduction f (INTER_AREA blocks of f x f); the
+        on-screen share as its rows' and columns' factors (a product: the screen is a box)."""
+        if f not in self._planes:
+            base = self._planes[1]
+            size = (base[0].shape[1] // f, base[0].shape[0] // f)
+            self._planes[f] = tuple(cv2.resize(a, size, interpolation=cv2.INTER_AREA)
+                                    for a in base)
+        h, w = self.shape
+        # the share of each f-block on screen: 1 inside, a fraction in a last partial block
+        vy = np.clip((h - np.arange(self._planes[f][0].shape[0]) * f) / f, 0.0, 1.0)
+        vx = np.clip((w - np.arange(self._planes[f][0].shape[1]) * f) / f, 0.0, 1.0)
+        return self._planes[f] + ((vy.astype(np.float32), vx.astype(np.float32)),)
 
 
 class _Search:
-    """Frame b's moving image (zero outside mask_b) and mask at reductions by powers of two,
-    built on demand; ``pad`` (full-resolution pixels, a multiple of every factor) is the virtual
-    zero padding."""
+    """A :class:`Target` read through a virtual zero padding of ``pad`` full-resolution pixels
+    (a multiple of every factor), one :class:`_Level` per reduction."""
 
-    def __init__(self, moving_b: np.ndarray, mask_b: np.ndarray, pad: int, multiple: int):
-        h, w = moving_b.shape
+    def __init__(self, target: Target, pad: int):
+        self.target = target
         self.pad = pad
-        eh, ew = (-h) % multiple, (-w) % multiple
-
-        def grow(a: np.ndarray) -> np.ndarray:
-            return cv2.copyMakeBorder(a, 0, eh, 0, ew, cv2.BORDER_CONSTANT, value=0.0)
-        self._base = (grow(moving_b), grow(mask_b.astype(np.float32)),
-                      grow(np.ones((h, w), np.float32)))
         self._levels: dict = {}
 
     def level(self, f: int) -> _Level:
         if f not in self._levels:
-            planes = self._base
-            if f > 1:
-                size = (planes[0].shape[1] // f, planes[0].shape[0] // f)
-                planes = tuple(cv2.resize(a, size, interpolation=cv2.INTER_AREA) for a in planes)
-            self._levels[f] = _Level(*planes, self.pad // f)
+            self._levels[f] = _Level(*self.target.planes(f), self.pad // f)
         return self._levels[f]
 
 
@@ -423,14 +512,24 @@ def _ncc(level: _Level, rd: _Rendition, x0: int, y0: int, x1: int,
     if y1 > level.shape[0]:
         y0, y1 = level.shape[0] - (y1 - y0), level.shape[0]
     img, msk, vis, sq, x0, y0 = level.crop(x0, y0, x1, y1)
+    ph, pw = img.shape[0] - n + 1, img.shape[1] - n + 1   # placements
+    bx, by, bw, bh = rd.box
 
     def corr(a: np.ndarray, t: np.ndarray) -> np.ndarray:
-        return cv2.matchTemplate(a, t, cv2.TM_CCORR).astype(np.float64)
+        # t is cut to the support's box: the image part its placements see
+        sub = a[by:by + ph - 1 + bh, bx:bx + pw - 1 + bw]
+        return cv2.matchTemplate(sub, t, cv2.TM_CCORR).astype(np.float64)
 
     # silhouette
     on = rd.sum_sup if vis.min() >= 1.0 else corr(vis, rd.sup)
     ov = corr(msk, rd.sup)
-    mb = corr(msk, rd.known)
+    if rd.known is None:
+        # b's mask under the whole n x n window: a box sum
+        s = cv2.integral(msk, sdepth=cv2.CV_64F)
+        mb = s[n:, n:] - s[:-n, n:] - s[n:, :-n] + s[:-n, :-n]
+        mb[mb < 1e-6] = 0.0   # rounding of the sums where b's mask is empty
+    else:
+        mb = cv2.matchTemplate(msk, rd.known, cv2.TM_CCORR).astype(np.float64)
     ok = np.asarray(on) >= MIN_VISIBLE * rd.sum_sup
     sil = np.clip(ov / np.sqrt(np.maximum(on * mb, 1e-12)), 0.0, 1.0)
     z = None
@@ -504,6 +603,31 @@ def _match_window(level: _Level, rendition: _Rendition, px: float,
     n = rendition.n
     x0, y0 = int(round(px)) - r, int(round(py)) - r
     return _best(level, rendition, x0, y0, x0 + n + 2 * r, y0 + n + 2 * r)
+
+
+def _reach_window(to_full: Tuple[float, float], reach: float, f: int, n: int
+                  ) -> Tuple[int, int, int, int]:
+    """Padded region (level f) holding every placement of an n-px template whose centroid
+    translation lies within +-``reach`` pixels in x and y (``to_full``: the full-resolution
+    padded placement of zero translation), a level pixel of margin around it."""
+    x0 = int(math.floor((to_full[0] - reach) / f)) - 1
+    y0 = int(math.floor((to_full[1] - reach) / f)) - 1
+    x1 = int(math.ceil((to_full[0] + reach) / f)) + 2
+    y1 = int(math.ceil((to_full[1] + reach) / f)) + 2
+    return x0, y0, x1 + n, y1 + n
+
+
+def _within(region: Tuple[int, int, int, int], bound: Optional[Tuple[int, int, int, int]],
+            n: int) -> Optional[Tuple[int, int, int, int]]:
+    """A search region clipped to ``bound`` (both padded regions of n-px placements at one
+    level); None when no placement is left."""
+    if bound is None:
+        return region
+    x0, y0 = max(region[0], bound[0]), max(region[1], bound[1])
+    x1, y1 = min(region[2], bound[2]), min(region[3], bound[3])
+    if x1 - x0 <= n or y1 - y0 <= n:
+        return None
+    return x0, y0, x1, y1
 
 
 def _blob_window(level: _Level, bb: Blob, f: int, n: int) -> Tuple[int, int, int, int]:
@@ -617,7 +741,9 @@ def _choose(refined: Sequence[Tuple[float, float, float, float]], handicap,
 def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blob],
                 image_b: np.ndarray, mask_b: np.ndarray, blobs_b: Sequence[Blob],
                 min_score: float = MIN_SCORE,
-                priors: Optional[Mapping[int, Prior]] = None) -> List[BlobMotion]:
+                priors: Optional[Mapping[int, Prior]] = None,
+                reach: Optional[Mapping[int, float]] = None,
+                target: Optional[Target] = None) -> List[BlobMotion]:
     """Rigid motion (rotation about the centroid + translation) of each blob of a into b.
 
     image_a, image_b: grayscale float32 (H, W) frames (display gray, 0..1); the moving images are
@@ -629,6 +755,12 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
     priors: per label of a, the motion the neighbouring frames predict (:class:`Prior`): it is
         tried as a candidate of its own, and between candidates of similar score the one near
         it wins (then the smallest turn).
+    reach: per label of a, how far (pixels, in x and in y) its centroid may have moved: only
+        those placements are searched (a match beyond the blob's plausible radius,
+        :func:`core.coherence.blob_radius`, is not taken anyway); labels without one, and
+        None, are searched over the whole frame.
+    target: ``Target(image_b, mask_b)`` made beforehand (frame b prepared once for all the
+        blobs and frames tracked into it); it must be of these image_b and mask_b.
     Returns one :class:`BlobMotion` per blob of a, in the same order.
     """
     image_a = np.asarray(image_a, np.float32)
@@ -636,15 +768,16 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
     out: List[BlobMotion] = []
     if not blobs_a:
         return out
-    moving_b = np.where(np.asarray(mask_b, bool), image_b, np.float32(0.0)).astype(np.float32)
+    if target is None or target.shape != image_b.shape:
+        target = Target(image_b, mask_b)
     mult = _COARSE_MAX_FACTOR
     chosen = tracked_blobs(blobs_a)
     templates = [_Template(image_a, labels_a, blob, mult) if blob.label in chosen else None
                  for blob in blobs_a]
     pad = max(t.size for t in templates if t is not None)
     pad += (-pad) % mult
-    search = _Search(moving_b, np.asarray(mask_b, bool), pad, mult)
-    has_b = bool(np.any(mask_b))
+    search = _Search(target, pad)
+    has_b = target.any
 
     for blob, tp in zip(blobs_a, templates):
         fail = BlobMotion(blob.label, 0.0, (0.0, 0.0), blob.centroid, -1.0, False)
@@ -657,15 +790,24 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
         # that overlaps that blob (elsewhere b's moving image is zero), off-screen included
         lc = search.level(fc)
         n = tp.size // fc
+        to_full = (pad + tp.origin[0], pad + tp.origin[1])
+        r = reach.get(blob.label) if reach else None
+        bound = None if r is None else _reach_window(to_full, r, fc, n)
+        windows = {}
+        for bb in blobs_b:
+            region = _within(_blob_window(lc, bb, fc, n), bound, n)
+            if region is not None:
+                windows[bb.label] = region
         found = []
         sure = False
-        for bb in _partners(blob, blobs_b, labels_a.shape):
+        for bb in _partners(blob, [bb for bb in blobs_b if bb.label in windows],
+                            labels_a.shape):
             d = _wrap(bb.theta - blob.theta)
             angles = [0.0]
             for a in (d, _wrap(d + math.pi)):
                 if all(abs(_wrap(a - c)) > math.radians(0.5) for c in angles):
                     angles.append(a)
-            region = _blob_window(lc, bb, fc, n)
+            region = windows[bb.label]
             for ang in angles:
                 rend = tp.rotated(ang, fc)
                 if rend.empty:
@@ -678,7 +820,6 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
             if sure:
                 break
         prior = priors.get(blob.label) if priors else None
-        to_full = (pad + tp.origin[0], pad + tp.origin[1])
 
         def handicap(ang: float, x: float, y: float, f: int) -> float:
             """Turn and prior handicap of a placement (x, y) at level f."""

@@ -203,3 +203,78 @@ def test_many_specks_bound_the_work_but_the_object_is_still_tracked():
     assert m.matched
     assert math.hypot(m.translation[0] - true_t[0], m.translation[1] - true_t[1]) < 1.0
     assert abs(math.degrees(m.angle - true_angle)) < 2.0
+
+
+def _direct_scores(tp, angle: float, f: int, level, x0: int, y0: int, nx: int, ny: int):
+    """Eq. 4 x texture score of the n x n rendition at placements (x0..x0+nx, y0..y0+ny) of a
+    level, summed pixel by pixel over the whole square window (the reference for the tracker's
+    support-cut correlations and box sums)."""
+    import cv2
+    from core.track import MIN_VISIBLE, _to_level
+    tpl, known, sup = tp.level(f)
+    n = tpl.shape[0]
+    if angle != 0.0:
+        c = (_to_level(tp.center[0], f), _to_level(tp.center[1], f))
+        m = cv2.getRotationMatrix2D(c, -math.degrees(angle), 1.0)
+
+        def rot(a, border):
+            return cv2.warpAffine(a, m, (n, n), flags=cv2.INTER_LINEAR,
+                                  borderMode=cv2.BORDER_CONSTANT, borderValue=border)
+        tpl, sup, known = rot(tpl, 0.0), rot(sup, 0.0), rot(known, 0.0 if tp.edge else 1.0)
+    value = np.where(sup > 1e-3, tpl / np.maximum(sup, 1e-3), 0.0)
+    core = cv2.erode(sup, np.ones((3, 3), np.uint8))
+    if core.sum() < 0.5 * sup.sum():
+        core = sup
+    mean = (core * value).sum() / core.sum()
+    t = np.where(core > 0, value - mean, 0.0)
+    img, msk, vis, sq, cx, cy = level.crop(x0, y0, x0 + nx + n - 1, y0 + ny + n - 1)
+    assert (cx, cy) == (x0, y0)
+    out = np.full((ny, nx), -1.0)
+    for y in range(ny):
+        for x in range(nx):
+            win = (slice(y, y + n), slice(x, x + n))
+            mb_w, img_w, sq_w, vis_w = msk[win], img[win], sq[win], vis[win]
+            on, ov, mb = (vis_w * sup).sum(), (mb_w * sup).sum(), (mb_w * known).sum()
+            if on < MIN_VISIBLE * sup.sum() or mb <= 0:
+                continue
+            sil = min(max(ov / math.sqrt(on * mb), 0.0), 1.0)
+            cnt = (mb_w * core).sum()
+            if cnt <= 0.2 * core.sum():
+                out[y, x] = 0.0
+                continue
+            st, stt = (mb_w * core * t).sum(), (mb_w * core * t * t).sum()
+            sti, si, sii = (img_w * core * t).sum(), (img_w * core).sum(), (sq_w * core).sum()
+            cov = sti - st * si / cnt
+            den = math.sqrt(max(stt - st * st / cnt, 0.0) * max(sii - si * si / cnt, 0.0))
+            z = min(max(cov / den, 0.0), 1.0) if den > 1e-9 * core.sum() else 0.0
+            out[y, x] = math.sqrt(sil) * z
+    return out
+
+
+@pytest.mark.parametrize("shot,off,f", [(sm.rotating_bar, 0.02, 1), (sm.rotating_bar, 0.0, 2),
+                                        (sm.entering, 0.0, 1), (sm.entering, 0.05, 1)])
+def test_cut_renditions_score_as_the_whole_window(shot, off, f):
+    # the tracker correlates each rendition cut to its support's box (and b's mask under the
+    # window as a box sum); the scores are those of eq. 4 x texture over the whole window,
+    # also for a template partly off-screen (the entering block) and at a reduced level
+    import core.track as tr
+    s = shot()
+    ma = moving_mask(s.frames[0], s.plate)
+    mb = moving_mask(s.frames[1], s.plate)
+    la, ba = find_blobs(ma)
+    tp = tr._Template(display_gray(s.frames[0]), la, ba[0], 8)
+    pad = tp.size + (-tp.size) % 8
+    level = tr._Search(tr.Target(display_gray(s.frames[1]), mb), pad).level(f)
+    # the true turn (off radians off it), at placements around where the blob went in b
+    true_angle, true_t = s.true_motion(0, 1, ba[0].centroid)
+    angle = true_angle + off
+    rd = tp.rotated(angle, f)
+    assert rd.sup.size < 0.8 * rd.n * rd.n   # cut to the support
+    assert (rd.known is None) == (not tp.edge)
+    x0 = int((pad + tp.origin[0] + true_t[0]) / f) - 6
+    y0 = int((pad + tp.origin[1] + true_t[1]) / f) - 6
+    got, gx, gy = tr._ncc(level, rd, x0, y0, x0 + 12 + rd.n, y0 + 12 + rd.n)
+    assert (gx, gy) == (x0, y0) and got.shape == (13, 13)
+    want = _direct_scores(tp, angle, f, level, x0, y0, 13, 13)
+    assert np.abs(got - want).max() < 1e-3
+    assert want.max() > 0.5   # the blob's own neighbourhood: scores that mean something
