@@ -359,7 +359,7 @@ def pose_velocity(disp: np.ndarray, dmap: np.ndarray, tmap: np.ndarray, mask: np
 def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> PoseMotion:
     """Frame i's motion between distinct poses.
 
-    get(j) -> (rgb, mask, core.motion.FrameData) of frame j; pair(i, j[, priors]) ->
+    get(j) -> (image, mask, core.motion.FrameData) of frame j; pair(i, j[, priors]) ->
     core.motion.PairMotion from frame i to frame j (the estimator; priors: per label of i, the
     predicted motion, :mod:`core.coherence`). Each blob of frame i is
     timed by its own run (:func:`plan_frame`): its field comes from the pair towards the frame
@@ -512,7 +512,9 @@ class pose_frame_motion:
         s, e = self.finder.run(i)
         rep = s if run_length(s, e) <= MAX_HOLD else i
         if rep not in self._memo:
-            self._memo = {k: v for k, v in self._memo.items() if k >= rep - MAX_HOLD}
+            # frames are analysed in order: an older run's motion is not asked for again (if
+            # it is, it is worked out again, the same): each is several full-frame planes
+            self._memo = {k: v for k, v in self._memo.items() if k > rep}
             pm = pose_motion(rep, self.get, self.pair, self.finder)
             beyond = beyond_at_analysis(pm.mask, pm.forward_disp, pm.backward_disp,
                                         pm.mask_prev, pm.mask_next)

@@ -107,7 +107,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             thresholds[k] = segmentation_threshold(seq, est, cache, k,
                                                    list(shots.track.shots[k].frames()))
         return thresholds[k]
-    window: Dict[int, Tuple[np.ndarray, np.ndarray, object]] = {}
+    window: Dict[int, Tuple[np.ndarray, np.ndarray, object]] = {}   # (gray, mask, FrameData)
     shadows: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}   # (shadow, its layer) of window's frames
     displays: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
     frame_disp: Dict[int, np.ndarray] = {}
@@ -138,8 +138,11 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             else:
                 obj, sh, dark = m, m, None
             shadows[j] = (sh, dark)
-            # the frame's gray and blobs, shared by its forward and backward pairs
-            window[j] = (rgb, obj, frame_data(rgb, obj, disp))
+            # the frame's gray and blobs, shared by its forward and backward pairs; the RGB is
+            # not kept (nothing after the segmentation reads it: the estimates read the
+            # FrameData), the gray stands in for it (its (H, W) shape)
+            prep = frame_data(rgb, obj, disp)
+            window[j] = (prep.gray, obj, prep)
         return window[j]
 
     # Objects merged into one blob at frame i are fitted with the objects' motions from the
