@@ -19,7 +19,7 @@ from typing import Dict, List, Mapping, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
-from .coherence import plausible_motions, plausible_parts
+from .coherence import blob_radius, plausible_motions, plausible_parts
 from .errors import LocusError
 from .coarse import SmoothStart
 from .flow import local_error, refine_field, to_gray8
@@ -118,6 +118,22 @@ def _track(a: FrameData, b: FrameData, **options) -> list:
     a.tracks = {k: v for k, v in a.tracks.items() if v and v[0][0]() is not None}
     a.tracks[id(b)] = hits[-(TRACKS_KEPT - 1):] + [(weakref.ref(b), dict(options), motions)]
     return list(motions)
+
+
+def _reach(a: FrameData, mask_b: np.ndarray, priors: Optional[Mapping[int, Prior]] = None
+           ) -> Dict[int, float]:
+    """Per tracked blob of a, how far its centroid may have moved into b: its plausible radius
+    (pixels, :func:`core.coherence.blob_radius`). The tracker searches no farther: a match
+    beyond it would not be taken (:func:`core.coherence.plausible_motions`). Blobs without one
+    (no prediction, silhouette not found) are searched over the whole frame."""
+    chosen = tracked_blobs(a.blobs)
+    out = {}
+    for blob in a.blobs:
+        if blob.label in chosen:
+            r = blob_radius(a.labels, blob, mask_b, priors.get(blob.label) if priors else None)
+            if r is not None:
+                out[blob.label] = float(r)
+    return out
 
 
 def frame_data(frame: np.ndarray, mask: np.ndarray,
@@ -328,7 +344,8 @@ def _extend(grown: np.ndarray, moves: List[BlobMotion], blobs: List[Blob],
 
 def _reverse_motions(a: FrameData, b: FrameData) -> List[BlobMotion]:
     """The matched rigid motions of b's blobs into a (b -> a)."""
-    return [m for m in plausible_motions(_track(b, a), b.labels, b.blobs, a.mask)
+    return [m for m in plausible_motions(_track(b, a, reach=_reach(b, a.mask)), b.labels,
+                                         b.blobs, a.mask)
             if m.matched]
 
 
@@ -356,9 +373,11 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
         if blob is None:
             continue
         if m.label in unmatched:
-            # one motion alone is a non-rigid body's (left to the flow's smooth start)
+            # one motion alone is a non-rigid body's (left to the flow's smooth start); its
+            # parts are searched within the blob's plausible radius (plausible_parts below)
             fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs,
-                             list(carry) + inverted, m, split=True, target=b.target())
+                             list(carry) + inverted, m, split=True,
+                             reach=blob_radius(a.labels, blob, b.mask), target=b.target())
         elif m.matched and carry:
             bx, by, bw, bh = blob.bbox
             others = [c for c in carry if bx <= c.centroid[0] < bx + bw
@@ -558,7 +577,7 @@ def track_pair(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
         fa = FrameData(gray_a, g8_a, mask_a, labels_a, blobs_a)
     if fb.mask is not mask_b and not np.array_equal(fb.mask, mask_b):
         fb = FrameData(gray_b, g8_b, mask_b, labels_b, blobs_b)
-    motions = _track(fa, fb, priors=priors)
+    motions = _track(fa, fb, priors=priors, reach=_reach(fa, mask_b, priors))
     # a match that moves a blob much farther than its prediction or its silhouette says (a
     # walker matched to another walker) is not taken
     motions = plausible_motions(motions, labels_a, blobs_a, mask_b, priors)
@@ -669,8 +688,9 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
                     hold_ring: Optional[int] = HOLD_RING,
                     priors: Optional[Mapping[int, Prior]] = None,
                     carry: Sequence[BlobMotion] = ()) -> PairMotion:
-    """Track the blobs of a into b (rotation + translation by NCC over the whole of b's moving
-    image, off-screen positions included), build the per-pixel field V, warp, and refine it with
+    """Track the blobs of a into b (rotation + translation by NCC over b's moving image within
+    each blob's plausible radius, the whole of it where that is not known, off-screen positions
+    included), build the per-pixel field V, warp, and refine it with
     the optical flow ``settings.flow``. frame_*: (H, W, 3|4) float32 linear RGB(A); mask_*: bool
     (H, W), where the object is in each frame.
 

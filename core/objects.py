@@ -389,7 +389,7 @@ def explained_share(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b
 def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.ndarray,
                mask_b: np.ndarray, blobs_b: Sequence[Blob], candidates: Sequence[BlobMotion],
                own: Optional[BlobMotion] = None, peels: int = PEELS, split: bool = False,
-               target: Optional[Target] = None
+               reach: Optional[float] = None, target: Optional[Target] = None
                ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, List[BlobMotion]]]:
     """Several rigid motions for one blob of a (two objects merged into one silhouette).
 
@@ -404,8 +404,9 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
     (covered in b, or off-screen there) take the motion of the nearest explained pixel.
     peels: how many motions may be added for the unexplained part (PEELS); split: only a fit
     of two motions or more, one of them a given candidate, counts (objects merged: not one
-    non-rigid body that a blob's own pieces explain). target: frame b prepared for the
-    tracker (:class:`core.track.Target`), if at hand.
+    non-rigid body that a blob's own pieces explain). reach: how far (pixels, in x and y) a
+    part tracked on its own may move (:func:`core.coherence.blob_radius`; None: anywhere);
+    target: frame b prepared for the tracker (:class:`core.track.Target`), if at hand.
 
     Returns None when under COVER of the blob's pixels is explained; else (choice, explained,
     field, motions) over the blob's bounding box: choice int (h, w) the index into motions of
@@ -483,6 +484,7 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         plabels, pblobs = find_blobs(full)
         pb = max(pblobs, key=lambda b: b.area)
         m = track_blobs(gray_a, plabels, [pb], gray_b, mask_b, blobs_b, min_score=0.0,
+                        reach=None if reach is None else {pb.label: reach},
                         target=target)[0]
         if not plausible(m):
             break

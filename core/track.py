@@ -114,8 +114,9 @@ _SURE_MARGIN = 0.05
 #: (by this much): the silhouette and texture of a card, a checkerboard, a bar look alike turned
 #: by 180 degrees, and a half-turn from one exposure to the next is rare (measured: the
 #: benchmark's translating card, on twos, matched 0.95 turned by 180 degrees against 0.87 the
-#: right way round)
-_HALF_TURN_PENALTY = 0.1
+#: right way round; the thin scene's 3 px striped stick 0.78 against 0.52, where the tests'
+#: half-turning block and 120-degree bar win by 0.5 and more)
+_HALF_TURN_PENALTY = 0.3
 
 
 def _turn_cost(angle: float) -> float:

@@ -278,3 +278,25 @@ def test_cut_renditions_score_as_the_whole_window(shot, off, f):
     want = _direct_scores(tp, angle, f, level, x0, y0, 13, 13)
     assert np.abs(got - want).max() < 1e-3
     assert want.max() > 0.5   # the blob's own neighbourhood: scores that mean something
+
+
+def test_reach_bounds_the_search():
+    # frame b shows the square 130 px to the right of where it went: found when the search may
+    # reach that far, not when the blob's reach (how far it may plausibly have moved) is 60 px
+    shot = sm.translating_square()
+    m1 = moving_mask(shot.frames[1], shot.plate)
+    frame_b = shot.plate.copy()
+    far = np.roll(m1, 130, axis=1)
+    frame_b[far] = np.roll(shot.frames[1], 130, axis=1)[far]
+    ma = moving_mask(shot.frames[0], shot.plate)
+    mb = moving_mask(frame_b, shot.plate)
+    la, ba = find_blobs(ma)
+    _, bb = find_blobs(mb)
+    ga, gb = display_gray(shot.frames[0]), display_gray(frame_b)
+    _, true_t = shot.true_motion(0, 1, ba[0].centroid)
+    wide = track_blobs(ga, la, ba, gb, mb, bb, reach={ba[0].label: 200.0})[0]
+    assert wide.matched and wide.translation == pytest.approx((true_t[0] + 130, true_t[1]),
+                                                              abs=1.0)
+    near = track_blobs(ga, la, ba, gb, mb, bb, reach={ba[0].label: 60.0})[0]
+    assert not near.matched
+    assert abs(near.translation[0]) <= 60 + 8 and abs(near.translation[1]) <= 60 + 8
