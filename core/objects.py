@@ -181,6 +181,24 @@ def _sample(img: np.ndarray, mx: np.ndarray, my: np.ndarray) -> np.ndarray:
     return out.ravel()[:n].reshape(mx.shape)
 
 
+def _sample_b(gray_b: np.ndarray, mask_b: np.ndarray, mx: np.ndarray, my: np.ndarray
+              ) -> Tuple[np.ndarray, np.ndarray]:
+    """Bilinear samples of frame b's gray and of its mask (0..1) at (mx, my) (float32), edges
+    replicated; only the box of b the points reach is read (a blob's, not the frame)."""
+    h, w = mask_b.shape
+    if mx.size == 0:
+        return np.zeros(mx.shape, np.float32), np.zeros(mx.shape, np.float32)
+    x0 = min(max(int(math.floor(float(mx.min()))) - 1, 0), w - 1)
+    y0 = min(max(int(math.floor(float(my.min()))) - 1, 0), h - 1)
+    x1 = min(max(int(math.ceil(float(mx.max()))) + 2, x0 + 1), w)
+    y1 = min(max(int(math.ceil(float(my.max()))) + 2, y0 + 1), h)
+    box = (slice(y0, y1), slice(x0, x1))
+    # shifting by whole pixels is exact in float32: the samples are those of the whole frame
+    sx, sy = mx - np.float32(x0), my - np.float32(y0)
+    return (_sample(np.ascontiguousarray(gray_b[box]), sx, sy),
+            _sample(mask_b[box].astype(np.float32), sx, sy))
+
+
 def residual(gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarray, m: BlobMotion,
              xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
     """Per-point residual of motion m at the points (xs, ys) of frame a (float arrays, any
@@ -191,8 +209,7 @@ def residual(gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarray, m: Blob
     mx, my = mx.astype(np.float32), my.astype(np.float32)
     va = gray_a[np.clip(np.rint(ys).astype(np.int64), 0, h - 1),
                 np.clip(np.rint(xs).astype(np.int64), 0, w - 1)]
-    vb = _sample(gray_b, mx, my)
-    on = _sample(mask_b.astype(np.float32), mx, my)
+    vb, on = _sample_b(gray_b, mask_b, mx, my)
     r = (np.abs(va - vb) + np.where(on >= 0.5, 0.0, OFF_MASK)).astype(np.float32)
     off = (mx < -0.5) | (mx > w - 0.5) | (my < -0.5) | (my > h - 0.5)
     r[off] = np.nan
@@ -225,8 +242,8 @@ def zero_mean_residual(gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarra
     mx, my = mx.astype(np.float32), my.astype(np.float32)
     va = gray_a[np.clip(np.rint(ys).astype(np.int64), 0, h - 1),
                 np.clip(np.rint(xs).astype(np.int64), 0, w - 1)]
-    vb = _sample(gray_b, mx, my)
-    off = (_sample(mask_b.astype(np.float32), mx, my) < 0.5).astype(np.float32)
+    vb, on = _sample_b(gray_b, mask_b, mx, my)
+    off = (on < 0.5).astype(np.float32)
     known = support & ~((mx < -0.5) | (mx > w - 0.5) | (my < -0.5) | (my > h - 0.5))
     k = (window, window)
 
@@ -479,10 +496,13 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         part = _largest_part(left, least_part)
         if part is None:
             break
-        full = np.zeros(labels_a.shape, bool)
-        full[y0:y0 + bh, x0:x0 + bw] = part
-        plabels, pblobs = find_blobs(full)
+        # the part as a blob of its own (found in the blob's box, placed in the frame)
+        sub, pblobs = find_blobs(part)
         pb = max(pblobs, key=lambda b: b.area)
+        plabels = np.zeros(labels_a.shape, np.int32)
+        plabels[y0:y0 + bh, x0:x0 + bw] = np.where(sub == pb.label, pb.label, 0)
+        pb = replace(pb, centroid=(pb.centroid[0] + x0, pb.centroid[1] + y0),
+                     bbox=(pb.bbox[0] + x0, pb.bbox[1] + y0) + tuple(pb.bbox[2:]))
         m = track_blobs(gray_a, plabels, [pb], gray_b, mask_b, blobs_b, min_score=0.0,
                         reach=None if reach is None else {pb.label: reach},
                         target=target)[0]

@@ -943,11 +943,16 @@ def blob_field(labels: np.ndarray, motions: Sequence[BlobMotion],
         par[m.label] = (c - 1.0, -s, s, c - 1.0,
                         tx - (c - 1.0) * cx + s * cy, ty - s * cx - (c - 1.0) * cy)
     field = np.zeros((h, w, 2), np.float32)
-    if not par.any():
+    moving = par.any(axis=1)
+    if not moving.any():
         return field
-    p = par[labels]  # (H, W, 6)
-    xs = np.arange(w, dtype=np.float32)[None, :]
-    ys = np.arange(h, dtype=np.float32)[:, None]
-    field[..., 0] = p[..., 0] * xs + p[..., 1] * ys + p[..., 4]
-    field[..., 1] = p[..., 2] * xs + p[..., 3] * ys + p[..., 5]
+    # only the pixels of matched blobs (a fraction of the frame) are computed
+    flat = labels.ravel()
+    at = np.flatnonzero(moving[flat])
+    p = par[flat[at]]
+    ys, xs = np.divmod(at, w)
+    xs, ys = xs.astype(np.float32), ys.astype(np.float32)
+    out = field.reshape(-1, 2)
+    out[at, 0] = p[:, 0] * xs + p[:, 1] * ys + p[:, 4]
+    out[at, 1] = p[:, 2] * xs + p[:, 3] * ys + p[:, 5]
     return field
