@@ -356,6 +356,20 @@ def pose_velocity(disp: np.ndarray, dmap: np.ndarray, tmap: np.ndarray, mask: np
     return vel
 
 
+def mask_box(mask: np.ndarray) -> Optional[Tuple[slice, slice]]:
+    """The bounding box (row and column slices) of a mask's pixels; None when it has none."""
+    x, y, w, h = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    return None if w == 0 else (slice(y, y + h), slice(x, x + w))
+
+
+def _timed(vel: np.ndarray, dmap: np.ndarray, box: Tuple[slice, slice]) -> np.ndarray:
+    """Velocities (H, W, 2, zero outside ``box``) times their pose intervals ``dmap`` (the
+    box's): the displacements to the target poses."""
+    out = np.zeros_like(vel)
+    out[box] = vel[box] * dmap[..., None]
+    return out
+
+
 def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> PoseMotion:
     """Frame i's motion between distinct poses.
 
@@ -380,6 +394,10 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
                           FrameCadence(held, (ws, run_length(ws, we))))
     plan = plan_frame(i, labels, prep.blobs, finder)
     nlab = int(labels.max()) + 1
+    # the per-pixel maps are worked out in the box around the moving pixels (outside it every
+    # field is zero, every interval 1)
+    box = mask_box(mask)
+    lab_box, in_box = labels[box], mask[box]
     sides = {}
     # backward first: each blob's forward match is chosen with the motion its backward one
     # predicts (constant velocity from pose to pose, core.coherence)
@@ -388,17 +406,17 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
         tlut = np.full(nlab, default if 0 <= default < n else -1, np.int64)
         for lab, t in targets.items():
             tlut[lab] = -1 if t is None else t
-        tmap = tlut[labels]
+        tmap = tlut[lab_box]                       # target frame per pixel of the box
         disp = np.zeros(mask.shape + (2,), np.float32)
         guess = np.zeros(mask.shape, bool)
         pms: Dict[int, object] = {}
-        for t in sorted(set(int(v) for v in np.unique(tmap[mask])) - {-1}):
+        for t in sorted(set(int(v) for v in np.unique(tmap[in_box])) - {-1}):
             pm = pair(i, t, priors) if name == "fwd" and priors else pair(i, t)
             pms[t] = pm
-            sel = (tmap == t) & mask
-            disp[sel] = pm.field[sel]
+            sel = (tmap == t) & in_box
+            disp[box][sel] = pm.field[box][sel]
             if pm.guessed is not None:
-                guess |= sel & pm.guessed
+                guess[box] |= sel & pm.guessed[box]
         sides[name] = (tlut, tmap, disp, pms, guess)
         if name == "bwd":
             from .coherence import opposite_prior
@@ -431,12 +449,20 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
         dlut = np.ones(nlab, np.float32)
         for lab, dt in dts.items():
             dlut[lab] = dt
-        dmap = dlut[labels]
+        dmap = dlut[lab_box]                       # pose interval per pixel of the box
         dtmaps[name] = dmap
         if not pms:
             vel[name] = None
             continue
-        field_v = pose_velocity(disp, dmap, tmap, mask, i, 1 if name == "fwd" else -1, finder)
+        step = 1 if name == "fwd" else -1
+        if finder.camera is None:
+            field_v = np.zeros(mask.shape + (2,), np.float32)
+            field_v[box] = pose_velocity(disp[box], dmap, tmap, in_box, i, step, finder)
+        else:
+            full_t = np.full(mask.shape, tlut[0], np.int64)
+            full_d = np.ones(mask.shape, np.float32)
+            full_t[box], full_d[box] = tmap, dmap
+            field_v = pose_velocity(disp, full_d, full_t, mask, i, step, finder)
         blobs, unexplained = [], []
         for t, pm in pms.items():
             for m in pm.blobs:
@@ -447,7 +473,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
             unexplained += [lab for lab in pm.unexplained if tlut[lab] == t]
         # a blob without a target on this side (its run reaches the shot's end) is unexplained
         unexplained += [lab for lab in range(1, nlab) if tlut[lab] == -1]
-        vel[name] = PairMotion(field_v.astype(np.float32), blobs, unexplained,
+        vel[name] = PairMotion(field_v.astype(np.float32, copy=False), blobs, unexplained,
                                guessed=guess if guess.any() else None)
     fwd, bwd = vel["fwd"], vel["bwd"]
     from .coherence import implausible_sides
@@ -464,13 +490,13 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
     b = None if bwd is None else bwd.field
 
     def main_target(name: str) -> Optional[int]:
-        tmap = sides[name][1][mask]
+        tmap = sides[name][1][in_box]
         tmap = tmap[tmap >= 0]
         return None if tmap.size == 0 else int(np.bincount(tmap).argmax())
 
     tn, tp = main_target("fwd"), main_target("bwd")
-    fd = None if f is None else f * dtmaps["fwd"][..., None]
-    bd = None if b is None else b * dtmaps["bwd"][..., None]
+    fd, bd = (None if v is None else _timed(v, dtmaps[name], box)
+              for v, name in ((f, "fwd"), (b, "bwd")))
     moving = [bl for bl in prep.blobs if _moves(bl, labels, f, b)]
     big = max(moving or prep.blobs, key=lambda bl: bl.area).label if prep.blobs else 0
     cad = FrameCadence(held, (ws, run_length(ws, we)),
@@ -570,7 +596,8 @@ def report(cache, numbers: Sequence[int], indices: Sequence[int],
     return describe(cads, fps, numbers)
 
 
-__all__ = ("MAX_HOLD", "PoseMotion", "pose_motion", "pose_velocity", "pose_frame_motion",
+__all__ = ("MAX_HOLD", "PoseMotion", "mask_box", "pose_motion", "pose_velocity",
+           "pose_frame_motion",
            "changed_map", "FrameCadence", "HoldFinder", "PosePlan", "plan_frame",
            "previous_interval", "blob_region", "shift_region", "run_length", "describe",
            "report")

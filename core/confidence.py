@@ -81,21 +81,25 @@ OFF_FRAME_SLACK = 4.0
 
 
 def match_confidence(display_a: np.ndarray, display_b: np.ndarray, mask: np.ndarray,
-                     field: Optional[np.ndarray], threshold: float) -> np.ndarray:
+                     field: Optional[np.ndarray], threshold: float,
+                     origin: Tuple[int, int] = (0, 0)) -> np.ndarray:
     """Confidence (H, W) float32 in [0, 1] of ``field`` (frame a -> frame b, pixels, x right,
     y down) at the ``mask`` pixels of frame a (1 elsewhere and where the field is None).
     display_a / display_b: :func:`core.segment.display_rgb` of the two frames; threshold:
-    the segmentation threshold (display range)."""
+    the segmentation threshold (display range). origin: (y, x) of a window of frame a that
+    display_a, mask and field (and the result) cover, display_b being the whole frame b."""
     from .segment import colour_distance
     mask = np.asarray(mask, bool)
     conf = np.ones(mask.shape, np.float32)
     if field is None or not mask.any():
         return conf
-    h, w = mask.shape
+    h, w = np.asarray(display_b).shape[:2]
+    oy, ox = origin
     ys, xs = np.nonzero(mask)
     y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
     fld = np.nan_to_num(np.asarray(field, np.float32)[y0:y1, x0:x1])
-    gx, gy = np.meshgrid(np.arange(x0, x1, dtype=np.float32), np.arange(y0, y1, dtype=np.float32))
+    gx, gy = np.meshgrid(np.arange(x0 + ox, x1 + ox, dtype=np.float32),
+                         np.arange(y0 + oy, y1 + oy, dtype=np.float32))
     tx, ty = gx + fld[..., 0], gy + fld[..., 1]
     warped = cv2.remap(np.ascontiguousarray(display_b, np.float32), tx, ty, cv2.INTER_LINEAR,
                        borderMode=cv2.BORDER_REPLICATE)
@@ -147,22 +151,24 @@ def _sample_points(image: np.ndarray, x: np.ndarray, y: np.ndarray, row: int = 4
 def consistency_confidence(mask: np.ndarray, field: Optional[np.ndarray],
                            reverse: Optional[np.ndarray], reverse_mask: Optional[np.ndarray],
                            displays: Optional[Tuple[np.ndarray, np.ndarray]] = None,
-                           threshold: Optional[float] = None) -> np.ndarray:
+                           threshold: Optional[float] = None,
+                           origin: Tuple[int, int] = (0, 0)) -> np.ndarray:
     """Forward-backward consistency (H, W) float32 in [0, 1] of ``field`` (frame a -> frame b,
     pixels, x right, y down) at the ``mask`` pixels of frame a, against ``reverse`` (frame b ->
     frame a, at b's pixels; ``reverse_mask``: b's moving mask, where it is defined): see the
     module docstring. 1 elsewhere, where a target lies outside the frame or b's mask, and where
-    either field is None."""
+    either field is None. origin: (y, x) of a window of frame a that mask and field (and the
+    result) cover; reverse, reverse_mask and displays are the whole frames."""
     mask = np.asarray(mask, bool)
     conf = np.ones(mask.shape, np.float32)
     if field is None or reverse is None or reverse_mask is None or not mask.any():
         return conf
-    h, w = mask.shape
+    h, w = np.asarray(reverse_mask).shape
     ys, xs = np.nonzero(mask)
     v = np.nan_to_num(np.asarray(field, np.float32)[ys, xs])
     # the reverse field at the nearest pixel to the target: fields jump at blob edges
-    qx = np.rint(xs + v[:, 0]).astype(np.int64)
-    qy = np.rint(ys + v[:, 1]).astype(np.int64)
+    qx = np.rint((xs + origin[1]) + v[:, 0]).astype(np.int64)
+    qy = np.rint((ys + origin[0]) + v[:, 1]).astype(np.int64)
     inside = (qx >= 0) & (qx < w) & (qy >= 0) & (qy < h)
     qx, qy = np.clip(qx, 0, w - 1), np.clip(qy, 0, h - 1)
     defined = inside & np.asarray(reverse_mask, bool)[qy, qx]
@@ -182,19 +188,21 @@ def consistency_confidence(mask: np.ndarray, field: Optional[np.ndarray],
 
 
 def off_frame_confidence(mask: np.ndarray, field: Optional[np.ndarray],
-                         other: Optional[np.ndarray]) -> np.ndarray:
+                         other: Optional[np.ndarray], origin: Tuple[int, int] = (0, 0),
+                         size: Optional[Tuple[int, int]] = None) -> np.ndarray:
     """Confidence (H, W) float32 in [0, 1] of the ``field`` vectors at ``mask`` pixels whose
     target lies outside the frame (1 at every other pixel): their speed against that of the
     frame's ``other`` field at the same pixel (see the module docstring). All 1 without
-    ``other``."""
+    ``other``. origin, size: (y, x) of the window of the frame that the arrays cover and the
+    frame's (H, W) (default: the arrays are the whole frame)."""
     mask = np.asarray(mask, bool)
     conf = np.ones(mask.shape, np.float32)
     if field is None or other is None or not mask.any():
         return conf
-    h, w = mask.shape
+    h, w = mask.shape if size is None else size
     ys, xs = np.nonzero(mask)
     v = np.nan_to_num(np.asarray(field, np.float32)[ys, xs])
-    tx, ty = xs + v[:, 0], ys + v[:, 1]
+    tx, ty = (xs + origin[1]) + v[:, 0], (ys + origin[0]) + v[:, 1]
     off = (tx < -0.5) | (ty < -0.5) | (tx > w - 0.5) | (ty > h - 0.5)
     if not off.any():
         return conf
@@ -320,6 +328,20 @@ def limit_field(field: Optional[np.ndarray], conf: np.ndarray, labels: np.ndarra
     return out
 
 
+def _window(mask: np.ndarray, labels: np.ndarray) -> Optional[Tuple[slice, slice]]:
+    """The box around the mask and the labelled pixels, grown by LOCAL_RADIUS + 1 (so that
+    :func:`limit_field`'s neighbourhoods inside it are those of the whole frame); None when
+    both are empty."""
+    rows = np.flatnonzero(mask.any(axis=1) | labels.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0) | labels.any(axis=0))
+    h, w = mask.shape
+    g = LOCAL_RADIUS + 1
+    return (slice(max(int(rows[0]) - g, 0), min(int(rows[-1]) + g + 1, h)),
+            slice(max(int(cols[0]) - g, 0), min(int(cols[-1]) + g + 1, w)))
+
+
 def limited_fields(display: np.ndarray, mask: np.ndarray, labels: np.ndarray,
                    forward: Optional[np.ndarray], next_display: Optional[np.ndarray],
                    backward: Optional[np.ndarray], prev_display: Optional[np.ndarray],
@@ -331,26 +353,42 @@ def limited_fields(display: np.ndarray, mask: np.ndarray, labels: np.ndarray,
     :func:`match_confidence` and, where given, its :func:`consistency_confidence`
     (:func:`limit_field`), and the lower of the two sides (what the cache keeps).
     next_backward / prev_forward: (field, moving mask) of frame i+1 towards i / of frame i-1
-    towards i, optionally with a third item, the (H, W) bool pixels of frame i to check."""
-    ones = np.ones(np.asarray(mask).shape, np.float32)
-    cf = (match_confidence(display, next_display, mask, forward, threshold)
+    towards i, optionally with a third item, the (H, W) bool pixels of frame i to check.
+    Works on the box around the moving pixels (the fields are unchanged and the confidence 1
+    outside it); returns new arrays."""
+    mask = np.asarray(mask, bool)
+    labels = np.asarray(labels)
+    conf = np.ones(mask.shape, np.float32)
+    win = _window(mask, labels)
+    outs = [None if f is None else np.array(f, np.float32, copy=True) for f in (forward, backward)]
+    if win is None:
+        return outs[0], outs[1], conf
+    org = (win[0].start, win[1].start)
+    m, lab = mask[win], labels[win]
+    fwd = None if forward is None else np.asarray(forward, np.float32)[win]
+    bwd = None if backward is None else np.asarray(backward, np.float32)[win]
+    disp = np.asarray(display)[win]
+    ones = np.ones(m.shape, np.float32)
+    cf = (match_confidence(disp, next_display, m, fwd, threshold, org)
           if next_display is not None else ones.copy())
-    cb = (match_confidence(display, prev_display, mask, backward, threshold)
+    cb = (match_confidence(disp, prev_display, m, bwd, threshold, org)
           if prev_display is not None else ones.copy())
-    cf = np.minimum(cf, radius_confidence(forward, labels))
-    cb = np.minimum(cb, radius_confidence(backward, labels))
-    for conf, fld, other, disp in ((cf, forward, next_backward, next_display),
-                                   (cb, backward, prev_forward, prev_display)):
+    cf = np.minimum(cf, radius_confidence(fwd, lab))
+    cb = np.minimum(cb, radius_confidence(bwd, lab))
+    for c, fld, other, nd in ((cf, fwd, next_backward, next_display),
+                              (cb, bwd, prev_forward, prev_display)):
         if other is not None:
-            at = np.asarray(mask, bool) & (other[2] if len(other) > 2 else True)
-            np.minimum(conf, consistency_confidence(
+            at = m & (np.asarray(other[2], bool)[win] if len(other) > 2 else True)
+            np.minimum(c, consistency_confidence(
                 at, fld, other[0], other[1],
-                displays=(display, disp) if disp is not None else None, threshold=threshold),
-                out=conf)
-    if forward is not None and backward is not None:
-        cf = np.minimum(cf, off_frame_confidence(mask, forward, backward))
-        cb = np.minimum(cb, off_frame_confidence(mask, backward, forward))
-        forward, backward, cf, cb = mirror_lost(forward, backward, cf, cb,
-                                                np.where(np.asarray(mask, bool), labels, 0))
-    return (limit_field(forward, cf, labels), limit_field(backward, cb, labels),
-            np.minimum(blob_confidence(cf, labels), blob_confidence(cb, labels)))
+                displays=(display, nd) if nd is not None else None, threshold=threshold,
+                origin=org), out=c)
+    if fwd is not None and bwd is not None:
+        cf = np.minimum(cf, off_frame_confidence(m, fwd, bwd, org, mask.shape))
+        cb = np.minimum(cb, off_frame_confidence(m, bwd, fwd, org, mask.shape))
+        fwd, bwd, cf, cb = mirror_lost(fwd, bwd, cf, cb, np.where(m, lab, 0))
+    for out, fld, c in zip(outs, (fwd, bwd), (cf, cb)):
+        if out is not None:
+            out[win] = limit_field(fld, c, lab)
+    conf[win] = np.minimum(blob_confidence(cf, lab), blob_confidence(cb, lab))
+    return outs[0], outs[1], conf

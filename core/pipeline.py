@@ -21,6 +21,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 import numpy as np
 
 from .cache import FrameMotion, MotionCache, default_cache_dir
+from .cadence import mask_box
 from .coherence import implausible_sides, opposite_prior
 from .compose import ForegroundMask, foreground_mask, match_channels, render_inputs, smear_frame
 from .edges import beyond_at_analysis
@@ -261,7 +262,11 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         rev = used.get((j, i))
         if rev is None:
             return None
-        at = (np.abs(np.asarray(field, np.float32) - own) <= 1e-3).all(axis=2)
+        # compared on the box around frame i's moving pixels (the only ones checked)
+        at = np.zeros(own.shape[:2], bool)
+        box = mask_box(get(i)[1])
+        if box is not None:
+            at[box] = (np.abs(np.asarray(field, np.float32)[box] - own[box]) <= 1e-3).all(axis=2)
         return rev, get(j)[1], at
 
     def trusted(i: int, m: FrameMotion) -> FrameMotion:
@@ -318,11 +323,13 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         out = []
         for fld, sfld in ((m.forward, f), (m.backward, b)):
             if fld is not None and sfld is not None:
-                fld = np.where(sh[..., None], sfld, fld).astype(np.float32)
+                fld = np.array(fld, np.float32)     # a hold's frames share their fields
+                fld[sh] = sfld[sh]
             out.append(fld)
         conf = m.confidence
         if conf is not None:
-            conf = np.where(sh, np.float32(1.0), conf).astype(np.float32)
+            conf = np.array(conf, np.float32)
+            conf[sh] = 1.0
         return replace(m, mask=m.mask | sh, forward=out[0], backward=out[1], shadow=sh,
                        confidence=conf, neighbour_masks=None)
 
