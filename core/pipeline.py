@@ -302,9 +302,11 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                                                   if prv is not None else None))
         return replace(m, forward=f, backward=b, confidence=conf)
 
-    def with_shadows(i: int, m: FrameMotion) -> FrameMotion:
+    def with_shadows(i: int, m: FrameMotion, own: bool = False) -> FrameMotion:
         # frame i's shadows back into its mask, each region tracked on its own into the
-        # neighbour frames (across a hold it moves with its caster: the neighbours repeat a pose)
+        # neighbour frames (across a hold it moves with its caster: the neighbours repeat a pose).
+        # own: m's fields and confidence are frame i's alone (else they are copied first: the
+        # frames of a hold share theirs)
         get(i)
         sh, dark = shadows[i]
         if not sh.any():
@@ -323,12 +325,12 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         out = []
         for fld, sfld in ((m.forward, f), (m.backward, b)):
             if fld is not None and sfld is not None:
-                fld = np.array(fld, np.float32)     # a hold's frames share their fields
+                fld = np.array(fld, np.float32, copy=not own)
                 fld[sh] = sfld[sh]
             out.append(fld)
         conf = m.confidence
         if conf is not None:
-            conf = np.array(conf, np.float32)
+            conf = np.array(conf, np.float32, copy=not own)
             conf[sh] = 1.0
         return replace(m, mask=m.mask | sh, forward=out[0], backward=out[1], shadow=sh,
                        confidence=conf, neighbour_masks=None)
@@ -368,7 +370,9 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             del used[key]
         forget(lo, hi)
         if est.holds:
-            cache.save(i, with_shadows(i, trusted(i, replace(pf(i - a), camera=shots.camera(i)))))
+            pm = replace(pf(i - a), camera=shots.camera(i))
+            tm = trusted(i, pm)      # new fields when limited, else the pose's (shared)
+            cache.save(i, with_shadows(i, tm, own=tm is not pm))
             prog.update("analyze", done, len(todo))
             continue
         _, mask, prep = get(i)
