@@ -519,8 +519,8 @@ class TrackedPair:
 class ExplainedPair:
     """The second stage of :func:`estimate_motion`: which blobs the rigid motions (own,
     carried, reverse) explain, before the flow. ``blobs``, ``unexplained``, ``rigid``,
-    ``guessed``, ``objects``, ``partial`` are :class:`PairMotion`'s; ``init`` (H, W, 2) the
-    start of the flow, used up by :func:`finish_pair`."""
+    ``guessed``, ``objects``, ``partial`` are :class:`PairMotion`'s; ``init`` the start of the
+    flow in ``tracked.box`` (zero outside it), used up by :func:`finish_pair`."""
 
     tracked: TrackedPair
     init: Optional[np.ndarray]
@@ -623,7 +623,8 @@ def explain_pair(t: TrackedPair, carry: Sequence[BlobMotion] = ()) -> ExplainedP
     partial = [m.label for m in motions if m.matched and m.label not in covered
                and explained_share(fa.gray, labels_a, by_label[m.label], fb.gray, fb.mask, m)
                < PARTIAL]
-    return ExplainedPair(t, init, motions, unexplained, rigid, guessed if fitted else None,
+    return ExplainedPair(t, init[box].copy(), motions, unexplained, rigid,
+                         guessed if fitted else None,
                          objects if fitted else None, partial)
 
 
@@ -638,7 +639,8 @@ def finish_pair(e: ExplainedPair) -> PairMotion:
         return PairMotion(field_out, [])
     if e.init is None:
         raise LocusError("finish_pair: this estimate was finished already")
-    init, e.init = e.init, None
+    init = np.zeros((h, w, 2), np.float32)
+    init[box], e.init = e.init, None
     mask_a, mask_b, labels_a, blobs_a = fa.mask, fb.mask, fa.labels, fa.blobs
     gray_a, gray_b, g8_a, g8_b = fa.gray, fb.gray, fa.gray8, fb.gray8
     y0, x0 = box[0].start, box[1].start
