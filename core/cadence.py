@@ -63,13 +63,18 @@ CADENCE_NAMES = {1: "on ones", 2: "on twos", 3: "on threes", 4: "on fours"}
 Camera = Callable[[int, int], Optional[np.ndarray]]
 
 
+def smoothed(gray: np.ndarray) -> np.ndarray:
+    """A display gray (0..1 float32) smoothed for the hold test (Gaussian, HOLD_BLUR px)."""
+    return cv2.GaussianBlur(np.asarray(gray, np.float32), (0, 0), HOLD_BLUR)
+
+
 def changed_map(gray_a: np.ndarray, gray_b: np.ndarray,
-                b_to_a: Optional[np.ndarray] = None) -> np.ndarray:
+                b_to_a: Optional[np.ndarray] = None, smooth: bool = True) -> np.ndarray:
     """(H, W) bool, in frame b's pixels: where two frames' display grays (0..1 float32) differ
     beyond the noise. b_to_a: the camera from b's pixels to a's (a 3x3 homography): a is
-    brought to b's view first (smoothed, then bicubic), and what a does not show is unchanged."""
-    a = cv2.GaussianBlur(np.asarray(gray_a, np.float32), (0, 0), HOLD_BLUR)
-    b = cv2.GaussianBlur(np.asarray(gray_b, np.float32), (0, 0), HOLD_BLUR)
+    brought to b's view first (smoothed, then bicubic), and what a does not show is unchanged.
+    smooth=False: the grays are :func:`smoothed` already."""
+    a, b = (smoothed(g) if smooth else g for g in (gray_a, gray_b))
     h, w = b.shape
     valid = None
     if b_to_a is not None:
@@ -155,6 +160,7 @@ class HoldFinder:
         self.min_area = int(min_area)
         self.camera = camera
         self._changed: Dict[int, np.ndarray] = {}
+        self._smoothed: Dict[int, np.ndarray] = {}   # the last frames' smoothed grays
         self._cam: Dict[Tuple[int, int], Optional[np.ndarray]] = {}
 
     def relative(self, a: int, b: int) -> Optional[np.ndarray]:
@@ -183,9 +189,18 @@ class HoldFinder:
             if len(self._changed) > 4 * MAX_HOLD + 8:  # keep the memo small: far frames go
                 for k in sorted(self._changed, key=lambda k: abs(k - j))[2 * MAX_HOLD + 4:]:
                     del self._changed[k]
-            self._changed[j] = changed_map(self.gray(j - 1), self.gray(j),
-                                           self.relative(j, j - 1))
+            self._changed[j] = changed_map(self._smooth(j - 1), self._smooth(j),
+                                           self.relative(j, j - 1), smooth=False)
         return self._changed[j]
+
+    def _smooth(self, j: int) -> np.ndarray:
+        """Frame j's gray :func:`smoothed`, kept for the next test (each frame takes part in
+        two: with the frame before it and the frame after it)."""
+        if j not in self._smoothed:
+            if len(self._smoothed) >= 3:
+                del self._smoothed[max(self._smoothed, key=lambda k: abs(k - j))]
+            self._smoothed[j] = smoothed(self.gray(j))
+        return self._smoothed[j]
 
     def held(self, j: int, region: Optional[Region] = None, origin: Optional[int] = None) -> bool:
         """Whether frame j repeats frame j-1: the whole frame (never while the camera moves), or
