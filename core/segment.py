@@ -14,6 +14,8 @@ The threshold defaults to NOISE_K times the footage's noise (:func:`noise_sigma`
 temporal differences of static pixels), clipped to [THRESHOLD_FLOOR, THRESHOLD_CEIL]
 (:func:`auto_threshold`); a threshold the user gives is used as it is. Specks are removed by a
 morphological open + close and by dropping connected regions smaller than ``min_area`` pixels;
+what the open takes from a part thinner than 3 px (a wire, a stick, a leg) is put back where no
+shift of the plate by a pixel explains it (speckle and a backdrop out of register are);
 the holes a region encloses are filled; its anti-aliased rim (pixels around it that differ by
 more than RIM_FRACTION of the threshold, RIM_STEPS deep) is taken in without merging two
 regions. Each remaining 8-connected region is a blob. :func:`segment_frame` brings the plate
@@ -225,7 +227,8 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
                 plate_display: Optional[np.ndarray] = None) -> np.ndarray:
     """Moving mask of eq. 1 in colour: the pixels whose :func:`colour_distance` to the plate
     exceeds ``threshold`` (a fraction of the display range), minus specks (open + close, then
-    regions under ``min_area`` pixels), with the holes each region encloses filled and its
+    regions under ``min_area`` pixels; the thin parts the open takes that no 1-px shift of the
+    plate explains are kept, :func:`_thin_parts`), with the holes each region encloses filled and its
     anti-aliased rim taken in (up to RIM_STEPS pixels around it where the distance exceeds
     RIM_FRACTION of the threshold). frame, plate: linear float32 (H, W, 3|4) (or (H, W) linear
     gray). Returns bool (H, W). frame_display / plate_display: optional precomputed
@@ -236,8 +239,12 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
         raise LocusError(f"frame size {frame.shape[1]}x{frame.shape[0]} differs from the plate's "
                          f"{plate.shape[1]}x{plate.shape[0]}")
     diff = _difference(frame, plate, frame_display, plate_display)
-    m = (diff > np.float32(threshold)).astype(np.uint8)
-    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _KERNEL)
+    raw = (diff > np.float32(threshold)).astype(np.uint8)
+    m = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
+    thin = _thin_parts(raw, m, frame, plate, float(threshold), int(min_area), frame_display,
+                       plate_display)
+    if thin is not None:
+        m |= thin
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _KERNEL)
     if min_area > 1 and m.any():
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
@@ -247,6 +254,79 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
     if m.any():
         m = _grow_rim(_fill_holes(m), diff > np.float32(RIM_FRACTION * float(threshold)))
     return m.astype(bool)
+
+
+#: a part the speck-removing open takes away (thinner than 3 px: a wire, a stick, a leg) is kept
+#: where no shift of the plate by up to THIN_SHIFT px explains it (a texture a little unlike
+#: the plate, speckle, or an edge of the backdrop a little out of register is explained by
+#: one) and it is a line: a connected piece at least THIN_ASPECT times as long (sqrt(12 x the
+#: larger variance of its pixels' positions) + 1) as it is wide (its area over its length),
+#: not a speck or a stirring clump of leaves (on the tree clip the pieces are at most ~6 times
+#: as long as wide, the benchmark's wire and stick 12-22 times)
+THIN_SHIFT = 1
+THIN_ASPECT = 8.0
+
+
+def _thin_parts(raw: np.ndarray, opened: np.ndarray, frame: np.ndarray, plate: np.ndarray,
+                threshold: float, min_area: int, frame_display: Optional[np.ndarray] = None,
+                plate_display: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+    """uint8 mask of the pixels of ``raw`` (the thresholded difference) that the open
+    (``opened``) removed and whose colour differs by more than ``threshold`` from the plate at
+    every shift by up to THIN_SHIFT px each way (the least :func:`colour_distance` over the
+    (2 THIN_SHIFT + 1)² shifts), in connected pieces that are lines (THIN_ASPECT; a piece taken
+    with the bits of ``opened`` smaller than ``min_area`` it touches): the thin parts of an
+    object, not speckle nor a tangle. Not within THIN_SHIFT px of the frame's edge (what a shift
+    brings in there cannot be tested). None when there is none. Isolated pixels are left to the
+    area filter that follows."""
+    removed = raw & (1 - opened)
+    r = THIN_SHIFT
+    h, w = raw.shape
+    removed[:r], removed[h - r:], removed[:, :r], removed[:, w - r:] = 0, 0, 0, 0
+    if not removed.any():
+        return None
+    ys, xs = np.nonzero(removed)
+    if frame_display is not None and plate_display is not None:
+        fa, pa = np.asarray(frame_display, np.float32), np.asarray(plate_display, np.float32)
+    elif np.asarray(frame).ndim == 2 or np.asarray(plate).ndim == 2:
+        fa, pa = display_gray(frame)[..., None], display_gray(plate)[..., None]
+    else:
+        fa = display_rgb(frame) if frame_display is None else np.asarray(frame_display, np.float32)
+        pa = display_rgb(plate) if plate_display is None else np.asarray(plate_display, np.float32)
+    fv = fa[ys, xs]
+    least = np.full(ys.shape, np.inf, np.float32)
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            pv = pa[np.clip(ys + dy, 0, h - 1), np.clip(xs + dx, 0, w - 1)]
+            np.minimum(least, np.sqrt(((fv - pv) ** 2).mean(axis=1)), out=least)
+    ok = least > np.float32(threshold)
+    if not ok.any():
+        return None
+    out = np.zeros((h, w), np.uint8)
+    out[ys[ok], xs[ok]] = 1
+    # each piece with the bits of the open's result too small to be kept on their own (the
+    # thicker stretches of a wire, the knots of a tangle), not with a region big enough
+    part = out.copy()
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(opened, connectivity=8)
+    small = stats[:, cv2.CC_STAT_AREA] < int(min_area)
+    small[0] = False
+    part[small[labels]] = 1
+    n, labels = cv2.connectedComponents(part, connectivity=8, ltype=cv2.CV_32S)
+    ys, xs = np.nonzero(part)
+    lab = labels[ys, xs]
+    area = np.bincount(lab, minlength=n).astype(np.float64)
+    area[0] = 1.0
+    mx = np.bincount(lab, xs, n) / area
+    my = np.bincount(lab, ys, n) / area
+    vxx = np.bincount(lab, xs.astype(np.float64) ** 2, n) / area - mx ** 2
+    vyy = np.bincount(lab, ys.astype(np.float64) ** 2, n) / area - my ** 2
+    vxy = np.bincount(lab, xs.astype(np.float64) * ys, n) / area - mx * my
+    big = 0.5 * (vxx + vyy) + np.sqrt(np.maximum(0.25 * (vxx - vyy) ** 2 + vxy ** 2, 0.0))
+    length = np.sqrt(12.0 * np.maximum(big, 0.0)) + 1.0
+    line = length >= THIN_ASPECT * area / length     # long for its width
+    line[0] = False
+    if not line.any():
+        return None
+    return (line[labels] & (out > 0)).astype(np.uint8)
 
 
 def _single_label(labels: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:

@@ -81,15 +81,55 @@ def test_specks_and_small_regions_removed():
     plate = _grey(120, 160, 0.3)
     frame = plate.copy()
     frame[10, 10] = 0.9                      # single-pixel speck
-    frame[20:22, 100:140] = 0.9              # 2-px line: opened away
+    frame[20:22, 100:140] = 0.9              # a 2-px wire, 80 px: a thin object, kept
+    frame[40:42, 10:20] = 0.9                # a 2 x 10 px dash: a speck, not a line
     frame[60:66, 20:26] = 0.9                # 6x6 = 36 px: smaller than min_area 64
     frame[60:100, 90:130] = 0.9              # a real 40x40 region
     frame, plate = srgb_to_linear(frame), srgb_to_linear(plate)
     m = moving_mask(frame, plate)
-    assert m[60:100, 90:130].all()
-    assert m.sum() == 1600
+    assert m[60:100, 90:130].all() and m[20:22, 100:140].all()
+    assert m.sum() == 1600 + 80
     m16 = moving_mask(frame, plate, min_area=16)
-    assert m16[60:66, 20:26].all() and m16.sum() == 1600 + 36
+    assert m16[60:66, 20:26].all() and not m16[40:42, 10:20].any()
+    assert m16.sum() == 1600 + 80 + 36
+
+
+def _stripes(h: int, w: int, shift: int = 0) -> np.ndarray:
+    """sRGB gray backdrop of sharp-edged vertical bars (4 px dark, 3 px light) plus a smooth
+    horizontal ramp, moved right by ``shift`` px; linear."""
+    x = np.arange(w)[None, :] - shift
+    bars = np.where((x % 7) < 4, 0.25, 0.75) + 0.1 * np.sin(np.arange(h)[:, None] / 9.0)
+    return srgb_to_linear(np.repeat(bars[..., None], 3, axis=2).astype(np.float32))
+
+
+@pytest.mark.parametrize("deg", [0.0, 17.0, 45.0, 80.0])
+def test_thin_wire_over_a_textured_backdrop_is_in_the_mask(deg):
+    """A 2-px wire (thinner than the 3x3 open that removes specks) across sharp-edged texture:
+    every pixel it covers fully is moving, at any angle; nothing else is."""
+    h, w = 120, 160
+    plate = _stripes(h, w)
+    cover = np.zeros((h * 4, w * 4), np.uint8)       # drawn at 4x, area-averaged: anti-aliased
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    p0 = (int(4 * (80 - 55 * c)), int(4 * (60 - 55 * s)))
+    p1 = (int(4 * (80 + 55 * c)), int(4 * (60 + 55 * s)))
+    cv2.line(cover, p0, p1, 255, thickness=8)
+    a = cv2.resize(cover.astype(np.float32) / 255.0, (w, h), interpolation=cv2.INTER_AREA)
+    frame = plate * (1.0 - a[..., None]) + srgb_to_linear(np.float32(0.95)) * a[..., None]
+    m = moving_mask(frame.astype(np.float32), plate)
+    full = a > 0.5
+    assert full.sum() > 200
+    assert m[full].all()
+    assert not m[cv2.dilate((a > 0).astype(np.uint8), np.ones((5, 5), np.uint8)) == 0].any()
+
+
+def test_backdrop_a_pixel_out_of_register_is_not_moving():
+    """The backdrop moved by one pixel (a jitter, a resampled plate): its sharp edges differ
+    from the plate along 1-px lines far above the threshold, explained by the shift: static."""
+    plate = _stripes(120, 160)
+    for shift in (1, -1):
+        frame = _stripes(120, 160, shift)
+        assert (np.abs(frame - plate).max(axis=2) > 0.2).sum() > 1000
+        assert not moving_mask(frame, plate).any()
 
 
 @pytest.mark.parametrize("bad", [0.0, 1.0, -0.1, 1.5])
