@@ -16,7 +16,7 @@ import shutil
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import replace
 from pathlib import Path
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -148,9 +148,12 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
 
     # Objects merged into one blob at frame i are fitted with the objects' motions from the
     # neighbouring pairs (core.objects): frame i's pair to the other side, mirrored, and the
-    # pair i-1 -> i, carried on or inverted. Only estimates made without such motions ("raw")
-    # are carried, and they are made when frame i needs them, so that frame i's analysis
-    # depends on the frames it reads and not on which frames were analysed before it.
+    # pair i-1 -> i, carried on or inverted. Those pairs are taken as explained with the
+    # motions of their own neighbouring estimates made without such motions ("raw"), so that
+    # an object's motion found while the blobs were apart reaches a pair two frames on (a
+    # merged blob matched as one object at i -> i+1 is fitted with what i -> i-1 found from
+    # i-1 -> i). They are made when frame i needs them, so that frame i's analysis depends on
+    # the frames it reads and not on which frames were analysed before it.
     # Each estimate goes through core.motion's three stages, each done once for what it
     # depends on: the tracking per (pair, priors); what follows per (pair, the tracked
     # motions, the carried ones), so priors that do not change the tracking share it; the
@@ -161,6 +164,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
     explained: Dict[tuple, ExplainedPair] = {}
     finished: Dict[tuple, PairMotion] = {}
     final: Dict[Tuple[int, int], PairMotion] = {}
+    settled: Dict[Tuple[int, int], list] = {}  # (i, j) -> its rigid motions, with raw carries
     objects_of: Dict[int, np.ndarray] = {}    # frame -> its blob labels, merged blobs split
 
     def explain(i: int, j: int, priors: Optional[dict], cands: Sequence = ()
@@ -195,18 +199,40 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
     def raw_pair(i: int, j: int) -> ExplainedPair:
         return explain(i, j, None)[0]
 
-    def carried_into(i: int, j: int) -> list:
-        """Motions for the pair i -> j from the raw pairs i -> k (k on the other side) and
-        i-1 -> i."""
+    def needs_carry(e: ExplainedPair) -> bool:
+        return bool(e.unexplained or e.partial or e.guessed is not None)
+
+    def carried_from(i: int, j: int, rigid: Callable[[int, int], list]) -> list:
+        """Motions for the pair i -> j from the pairs i -> k (k on the other side) and
+        i-1 -> i, whose rigid motions ``rigid(a, b)`` gives."""
         out = []
         k = 2 * i - j
         if 0 <= k < len(seq) and shots.same_shot(i, k):
-            out += carry({(i, k): raw_pair(i, k).rigid}, i, j)
+            out += carry({(i, k): rigid(i, k)}, i, j)
         if i >= 1 and shots.same_shot(i - 1, i) and get(i - 1)[1].any():
-            before = raw_pair(i - 1, i).rigid
+            before = rigid(i - 1, i)
             out += ([scaled(invert(m), i - j) for m in before] if j < i
                     else [scaled(carried(m), j - i) for m in before])
         return out
+
+    def settled_rigid(i: int, j: int) -> list:
+        """The rigid motions of the pair i -> j (no priors), explained with the motions of
+        the raw pairs around it (a pure function of the frames, kept for the next frames)."""
+        if (i, j) not in settled:
+            e = raw_pair(i, j)
+            if needs_carry(e):
+                cands = carried_from(i, j, lambda a, b: raw_pair(a, b).rigid)
+                if news(cands, e.rigid):
+                    e = explain(i, j, None, cands)[0]
+            if len(settled) >= 8:
+                del settled[next(iter(settled))]
+            settled[(i, j)] = e.rigid
+        return settled[(i, j)]
+
+    def carried_into(i: int, j: int) -> list:
+        """Motions for the pair i -> j from the settled pairs i -> k (k on the other side)
+        and i-1 -> i."""
+        return carried_from(i, j, settled_rigid)
 
     used: Dict[Tuple[int, int], np.ndarray] = {}   # each pair's field as frame i's analysis had it
 
@@ -221,7 +247,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         for key in [key for key in final if key[0] != i]:
             del final[key]
         e, ek = explain(i, j, priors)
-        if e.unexplained or e.partial or e.guessed is not None:
+        if needs_carry(e):
             cands = carried_into(i, j)
             if news(cands, e.rigid):
                 e, ek = explain(i, j, priors, cands)
