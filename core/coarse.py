@@ -10,6 +10,11 @@ from this displacement corrects what that rounding leaves). The displacement is 
 placement; it is what dense optical flow starts from, so that it follows moves larger than it
 would find from zero.
 
+A round blob is also tried as a ball rolling without slipping (:class:`RollingStart`, from
+the silhouette's shift; :func:`round_silhouette`), its flow run on contrast-normalised gray
+(:func:`contrast_gray8`) and judged by :func:`contrast_error`: the shading of a lit ball stays
+with the light while its texture turns, so plain gray differences favour a slide.
+
 Conventions: pixels, x right / y down; the displacement points from the blob in a to where it
 is in b.
 """
@@ -25,7 +30,8 @@ import numpy as np
 
 from .segment import Blob
 
-__all__ = ["SilhouetteShift", "silhouette_shift", "SmoothStart", "texture_start", "MIN_OVERLAP"]
+__all__ = ["SilhouetteShift", "silhouette_shift", "SmoothStart", "texture_start", "MIN_OVERLAP",
+           "RollingStart", "round_silhouette", "contrast_gray8", "contrast_error"]
 
 #: least silhouette NCC of a placement that counts as the blob found in b
 MIN_OVERLAP = 0.5
@@ -258,3 +264,109 @@ def texture_start(gray_a: np.ndarray, gray_b: np.ndarray, labels_a: np.ndarray, 
     margin = EXTRAPOLATE * (hi - lo) + 2 * f
     return SmoothStart(coef, centre, scale, int(np.count_nonzero(inl)),
                        (lo - margin).astype(np.float32), (hi + margin).astype(np.float32))
+
+
+#: a blob is taken as a ball's silhouette when a disc of its area (radius at least MIN_RADIUS
+#: px) overlaps it by at least ROUND of their union
+ROUND = 0.85
+MIN_RADIUS = 8.0
+#: the rolling hypothesis is kept when its contrast-normalised error on the ball's face (the
+#: pixels within FACE radii of the centre) is below ROLL_BETTER of the rigid estimate's;
+#: CONTRAST_SIGMA: the gaussian (px) of the local mean and contrast taken out
+FACE = 0.8
+ROLL_BETTER = 0.9
+CONTRAST_SIGMA = 2.0
+#: the gaussian (px) of the local mean and contrast taken out of the images the rolling ball's
+#: flow runs on (:func:`contrast_gray8`)
+FLOW_SIGMA = 4.0
+
+
+@dataclass
+class RollingStart:
+    """A ball rolling without slipping, seen from the side its support faces away from (from
+    above a floor, or the camera's axis tilted to it): its silhouette, a disc of ``radius`` px
+    about ``centre``, moves by ``translation`` (dx, dy) px; the ball turns by |translation| /
+    radius rad about the axis in the image plane perpendicular to the translation, so the
+    point facing the camera moves twice as far as the silhouette and the limb along the
+    translation as far as it. Orthographic; pixels, pointing from a to b."""
+
+    centre: Tuple[float, float]
+    radius: float
+    translation: Tuple[float, float]
+
+    def at(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """Displacements (..., 2) float32 at pixel positions xs, ys: the visible surface point
+        (depth sqrt(R^2 - r^2) towards the camera) turned by the ball's rotation, plus the
+        translation; beyond the disc, that of the nearest point of its rim."""
+        tx, ty = self.translation
+        speed = math.hypot(tx, ty)
+        px = np.asarray(xs, np.float64) - self.centre[0]
+        py = np.asarray(ys, np.float64) - self.centre[1]
+        out = np.empty(px.shape + (2,), np.float32)
+        out[..., 0], out[..., 1] = tx, ty
+        if speed < 1e-6:
+            return out
+        ux, uy = tx / speed, ty / speed
+        # beyond the disc: the motion of the nearest point of its rim (continuous there)
+        r = np.hypot(px, py)
+        out_of = r > self.radius
+        px = np.where(out_of, px * self.radius / np.maximum(r, 1e-9), px)
+        py = np.where(out_of, py * self.radius / np.maximum(r, 1e-9), py)
+        pz = np.sqrt(np.maximum(self.radius ** 2 - px * px - py * py, 0.0))
+        a = speed / self.radius
+        u = px * ux + py * uy
+        du = u * (math.cos(a) - 1.0) + pz * math.sin(a)
+        out[..., 0] += (du * ux).astype(np.float32)
+        out[..., 1] += (du * uy).astype(np.float32)
+        return out
+
+
+def round_silhouette(labels_a: np.ndarray, blob: Blob
+                     ) -> Optional[Tuple[Tuple[float, float], float]]:
+    """(centre (x, y), radius) px of the disc of ``blob``'s area centred on the middle of its
+    largest inscribed circle, when the blob is round: that disc and the blob overlap by at
+    least ROUND of their union (intersection over union) and the radius is at least
+    MIN_RADIUS px; else None. A bump on the outline (a patch of shadow left on it) moves the
+    centre less than the centroid would."""
+    bx, by, bw, bh = blob.bbox
+    inside = np.zeros((bh + 2, bw + 2), np.uint8)
+    inside[1:-1, 1:-1] = labels_a[by:by + bh, bx:bx + bw] == blob.label
+    dist = cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    _, _, _, (ix, iy) = cv2.minMaxLoc(dist)
+    area = float(np.count_nonzero(inside))
+    radius = math.sqrt(area / math.pi)
+    if radius < MIN_RADIUS:
+        return None
+    ys, xs = np.mgrid[0:bh + 2, 0:bw + 2]
+    disc = (xs - ix) ** 2 + (ys - iy) ** 2 <= radius * radius
+    both = float(np.count_nonzero(disc & (inside > 0)))
+    union = area + float(np.count_nonzero(disc)) - both
+    if both < ROUND * union:
+        return None
+    return (float(bx + ix - 1), float(by + iy - 1)), radius
+
+
+def contrast_gray8(gray: np.ndarray, sigma: float = FLOW_SIGMA) -> np.ndarray:
+    """uint8 of display gray with its local mean (gaussian ``sigma`` px) taken out and divided
+    by its local contrast (128 = the local mean, 40 levels a local standard deviation): what
+    the flow of a turning ball runs on, so the shading that stays with the light does not pull
+    it towards the silhouette's motion."""
+    g = np.asarray(gray, np.float32)
+    mu = cv2.GaussianBlur(g, (0, 0), sigma)
+    var = cv2.GaussianBlur(g * g, (0, 0), sigma) - mu * mu
+    n = (g - mu) / (np.sqrt(np.maximum(var, 0.0)) + 0.02)
+    return np.clip(128.0 + 40.0 * n + 0.5, 0, 255).astype(np.uint8)
+
+
+def contrast_error(gray_a: np.ndarray, warped_b: np.ndarray, sel: np.ndarray,
+                   sigma: float = CONTRAST_SIGMA) -> float:
+    """Mean absolute difference of a and b warped into a (display gray, same shape) over
+    ``sel`` once each has its local mean (gaussian ``sigma`` px) taken out and is divided by
+    its local contrast: texture compared without the shading that stays with the image (a
+    turning ball's lit side stays where the light is while its texture moves on)."""
+    def norm(g: np.ndarray) -> np.ndarray:
+        g = np.asarray(g, np.float32)
+        mu = cv2.GaussianBlur(g, (0, 0), sigma)
+        var = cv2.GaussianBlur(g * g, (0, 0), sigma) - mu * mu
+        return (g - mu) / (np.sqrt(np.maximum(var, 0.0)) + 0.01)
+    return float(np.abs(norm(gray_a) - norm(warped_b))[sel].mean())

@@ -221,6 +221,10 @@ PLAIN_BETTER = 0.7
 #: explained (then the background is held during the flow correction)
 REVERSE_COVER = 0.9
 
+#: least silhouette NCC (:func:`core.coarse.silhouette_shift`) of a round blob's placement in b
+#: for it to be tried as a rolling ball
+MIN_ROUND_OVERLAP = 0.8
+
 
 def _reverse_fill(init: np.ndarray, box: tuple, grown: np.ndarray, unmatched: list,
                   a: FrameData, b: FrameData, rev: Optional[List[BlobMotion]] = None) -> List[int]:
@@ -470,6 +474,67 @@ def _prefer_plain(init: np.ndarray, plain: np.ndarray, a8: np.ndarray, b8: np.nd
             sub[sel] = alt[sel]
 
 
+def _roll_balls(init: np.ndarray, a: FrameData, gray_b: np.ndarray, a8: np.ndarray,
+                b8: np.ndarray, mask_b: np.ndarray, grown: np.ndarray, box: tuple,
+                method: str) -> List[int]:
+    """Round blobs tried as balls rolling without slipping (:class:`core.coarse.RollingStart`,
+    from where the silhouette went): the flow is run again from that start, and the blob takes
+    it where its texture then matches b clearly better than under the field it has
+    (:func:`core.coarse.contrast_error` on the ball's face below ROLL_BETTER of the current
+    one's). A periodic texture (a checker turned by about one period) looks as it did when the
+    ball slides with its silhouette; the turning texture is what the physics of a ball on its
+    support says, and the contrast-normalised error tells it from the slide where the shading
+    (which stays with the light) does not. init: the refined field (in place); grown: a's labels
+    grown by GROW in box coordinates. Returns the labels that took the rolling field."""
+    from .coarse import (FACE, FLOW_SIGMA, ROLL_BETTER, RollingStart, contrast_error,
+                         contrast_gray8, round_silhouette, silhouette_shift)
+    h, w = init.shape[:2]
+    y0, x0 = box[0].start, box[1].start
+    rolled = []
+    for blob in a.blobs:
+        disc = round_silhouette(a.labels, blob)
+        if disc is None:
+            continue
+        s = silhouette_shift(a.labels, blob, mask_b)
+        if s is None or s.score < MIN_ROUND_OVERLAP or math.hypot(*s.translation) < 2.0:
+            continue
+        roll = RollingStart(disc[0], disc[1], s.translation)
+        near = grown == blob.label
+        ys, xs = np.nonzero(near)
+        start = init.copy()
+        start[ys + y0, xs + x0] = roll.at(xs + np.float32(x0), ys + np.float32(y0))
+        bx, by, bw, bh = blob.bbox
+        tx, ty = s.translation
+        rx0, ry0 = int(min(bx, bx + tx)) - ROI_MARGIN, int(min(by, by + ty)) - ROI_MARGIN
+        rx1 = int(math.ceil(max(bx + bw, bx + bw + tx))) + ROI_MARGIN
+        ry1 = int(math.ceil(max(by + bh, by + bh + ty))) + ROI_MARGIN
+        rx0, ry0, rx1, ry1 = max(rx0, 0), max(ry0, 0), min(rx1, w), min(ry1, h)
+        # the flow runs on the texture's contrast alone (the shading stays with the light)
+        pad = int(3 * FLOW_SIGMA) + 2
+        cx0, cy0 = max(rx0 - pad, 0), max(ry0 - pad, 0)
+        crop = (slice(cy0, min(ry1 + pad, h)), slice(cx0, min(rx1 + pad, w)))
+        na, nb = np.zeros((h, w), np.uint8), np.zeros((h, w), np.uint8)
+        na[crop], nb[crop] = contrast_gray8(a.gray[crop]), contrast_gray8(gray_b[crop])
+        alt = refine_field(na, nb, start, method, roi=(rx0, ry0, rx1 - rx0, ry1 - ry0),
+                           keep_better=False)
+        win = (slice(by, by + bh), slice(bx, bx + bw))
+        gy, gx = np.mgrid[by:by + bh, bx:bx + bw].astype(np.float32)
+        face = (a.labels[win] == blob.label) & (
+            np.hypot(gx - disc[0][0], gy - disc[0][1]) < FACE * disc[1])
+        if not face.any():
+            continue
+
+        def err(v: np.ndarray) -> float:
+            sub = v[win]
+            wb = cv2.remap(gray_b, gx + sub[..., 0], gy + sub[..., 1], cv2.INTER_LINEAR,
+                           borderMode=cv2.BORDER_REPLICATE)
+            return contrast_error(a.gray[win], wb, face)
+        if err(alt) < ROLL_BETTER * err(init):
+            init[ys + y0, xs + x0] = alt[ys + y0, xs + x0]
+            rolled.append(blob.label)
+    return rolled
+
+
 def _started_roi(blobs: List[Blob], coarse: List[BlobMotion], shape: tuple) -> tuple:
     """(x, y, w, h): the boxes of the started blobs and of where their silhouettes went,
     grown by ROI_MARGIN and clipped to the frame (where their flow from zero is computed)."""
@@ -678,6 +743,8 @@ def finish_pair(e: ExplainedPair) -> PairMotion:
             sroi = _started_roi(blobs_a, coarse, (h, w))
             plain = refine_field(a8, b8, plain, settings.flow, roi=sroi)
             _prefer_plain(init, plain, a8, b8, sroi, labels_a, started)
+        # a round blob may be a ball rolling: its texture turns inside the silhouette
+        _roll_balls(init, fa, gray_b, a8, b8, mask_b, grown, box, settings.flow)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
     return PairMotion(field_out, e.blobs, e.unexplained, e.rigid, e.guessed, e.objects,
                       e.partial)

@@ -87,13 +87,30 @@ class RollingBall:
         return self.masks[i] & (qz > 0.2 * self.radius) & (pz > 0.2 * self.radius)
 
 
-def rolling_ball(speed: float = 32.0, radius: float = 70.0, n: int = 3, seed: int = 5
+def _checker(cell: float) -> Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """A soft solid checker in [0, 1] of cubes ``cell`` px on a side (Blender's checker
+    texture in the object's coordinates, its edges smoothed over about a pixel)."""
+    def f(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
+        k = math.pi / cell
+        c = np.sin(k * x) * np.sin(k * y) * np.sin(k * z + 0.5)
+        return 0.5 + 0.5 * np.tanh(3.0 * c)
+    return f
+
+
+def rolling_ball(speed: float = 32.0, radius: float = 70.0, n: int = 3, seed: int = 5,
+                 checker: bool = False, shading: float = 0.25, rolls: bool = True
                  ) -> RollingBall:
     """A textured ball rolling right ``speed`` px/frame (see :class:`RollingBall`), lit from
-    the upper left (its shading moves with the silhouette, not with the texture)."""
-    tex = _solid_noise(seed)
+    the upper left (its shading moves with the silhouette, not with the texture; ``shading``:
+    the share of the brightness the light's angle decides). checker: a solid checker whose
+    period is the silhouette's move (:func:`_checker`, cubes of half the speed) instead of
+    smooth noise: where the ball faces the camera its texture moves twice the speed, two
+    periods, so it looks there as if the ball slid with its silhouette. rolls=False: the ball
+    slides without turning (its texture moves with the silhouette)."""
+    turn = speed / radius if rolls else 0.0
+    tex = _checker(speed / 2.0) if checker else _solid_noise(seed)
+    low = 0.6 if checker else 0.3  # the checker's dark cells stay apart from the backdrop
     bg = _backdrop(seed)
-    turn = speed / radius
     centres = [(30.3 + radius + k * speed, 118.6 + 0.4 * k) for k in range(n)]
     light = np.array([-0.35, -0.45, 0.82])
     light /= np.linalg.norm(light)
@@ -106,9 +123,9 @@ def rolling_ball(speed: float = 32.0, radius: float = 70.0, n: int = 3, seed: in
         pz = np.sqrt(np.maximum(radius ** 2 - r2, 0.0))
         a = -turn * k  # body coordinates: the point turned back to frame 0
         bx, bz = px * math.cos(a) + pz * math.sin(a), -px * math.sin(a) + pz * math.cos(a)
-        albedo = 0.3 + 0.7 * np.clip(tex(bx, py, bz), 0.0, 1.0)
+        albedo = low + (1.0 - low) * np.clip(tex(bx, py, bz), 0.0, 1.0)
         n_dot_l = (px * light[0] + py * light[1] + pz * light[2]) / radius
-        shade = 0.75 + 0.25 * np.clip(n_dot_l, 0.0, 1.0)
+        shade = 1.0 - shading + shading * np.clip(n_dot_l, 0.0, 1.0)
         obj = colour((albedo * shade).astype(np.float32), (0.95, 0.85, 0.7))
         off = (np.arange(ss) + 0.5) / ss - 0.5
         cover = np.zeros((H, W), np.float64)

@@ -70,6 +70,60 @@ def test_rolling_ball_is_followed_inside_its_silhouette(i, j):
 
 
 @pytest.mark.parametrize("i,j", PAIRS)
+def test_rolling_checkered_ball_is_not_taken_for_a_slide(i, j):
+    # a checker whose period is the silhouette's move: where the ball faces the camera its
+    # texture moves two periods, so it looks there as if it slid with its silhouette; the
+    # light stays where it is while the texture turns under it
+    shot = sn.rolling_ball(speed=32.0, radius=42.0, checker=True, shading=0.5)
+    true = shot.true_field(i, j)[shot.seen(i, j)]
+    assert np.abs(true[:, 0]).max() > 1.8 * 32.0
+    _, err = _errors(shot, i, j)
+    assert err.mean() <= 2.0
+    assert np.percentile(err, 90) < 4.0
+
+
+@pytest.mark.parametrize("checker", (False, True))
+@pytest.mark.parametrize("i,j", ((0, 1), (2, 1)))
+def test_sliding_ball_is_not_taken_for_a_roll(i, j, checker):
+    # the same round silhouettes and textures without the turn: the rolling hypothesis is
+    # tried on the round blob and must lose to the slide
+    shot = sn.rolling_ball(speed=32.0, radius=42.0, checker=checker, shading=0.5, rolls=False)
+    _, err = _errors(shot, i, j)
+    assert err.mean() <= 1.0
+    assert np.percentile(err, 90) < 2.0
+
+
+def test_rolling_start_turns_the_face_twice_as_far():
+    from core.coarse import RollingStart
+    roll = RollingStart((100.0, 50.0), 40.0, (20.0, 0.0))
+    xs = np.float32([100.0, 100.0, 140.0, 60.0, 200.0])
+    ys = np.float32([50.0, 90.0, 50.0, 50.0, 50.0])
+    v = roll.at(xs, ys)
+    a = 20.0 / 40.0
+    # the point facing the camera moves R sin(a) beyond the silhouette's move; the limb across
+    # the motion moves with the silhouette; the leading and trailing limbs turn away / towards
+    assert np.allclose(v[0], (20.0 + 40.0 * np.sin(a), 0.0), atol=1e-4)
+    assert np.allclose(v[1], (20.0, 0.0), atol=1e-4)
+    assert np.allclose(v[2], (20.0 + 40.0 * (np.cos(a) - 1.0), 0.0), atol=1e-4)
+    assert np.allclose(v[3], (20.0 - 40.0 * (np.cos(a) - 1.0), 0.0), atol=1e-4)
+    assert np.allclose(v[4], v[2], atol=1e-4)  # beyond the disc: its rim's motion
+
+
+def test_round_silhouette_finds_the_disc_and_refuses_a_card():
+    from core.coarse import round_silhouette
+    mask = np.zeros((120, 160), bool)
+    ys, xs = np.mgrid[0:120, 0:160]
+    mask[(xs - 70) ** 2 + (ys - 60) ** 2 <= 30 ** 2] = True
+    labels, blobs = find_blobs(mask)
+    (cx, cy), r = round_silhouette(labels, blobs[0])
+    assert abs(cx - 70) <= 1 and abs(cy - 60) <= 1 and abs(r - 30) < 1.0
+    card = np.zeros_like(mask)
+    card[30:90, 20:140] = True
+    labels, blobs = find_blobs(card)
+    assert round_silhouette(labels, blobs[0]) is None
+
+
+@pytest.mark.parametrize("i,j", PAIRS)
 def test_walker_is_followed(i, j):
     shot = sn.walker()
     true = np.linalg.norm(shot.true_field(i, j), axis=-1)[shot.masks[i]]
