@@ -347,8 +347,11 @@ def run_scene(sd: SceneData, vb: Optional["B.VectorBlurNode"], cache_root: Path,
             continue
         fm = motion[i]
         tf, tb = sd.true_fields(i)
-        lf = fm.forward if fm.forward is not None else np.zeros_like(sd.fwd[i])
-        lb = fm.backward if fm.backward is not None else np.zeros_like(sd.bwd[i])
+        # a side the cache leaves out (a shot's first or last pose) is the other one mirrored,
+        # as the smear and the Vector Blur feed take it
+        lf, lb = fm.forward, fm.backward
+        lf = lf if lf is not None else (-lb if lb is not None else np.zeros_like(sd.fwd[i]))
+        lb = lb if lb is not None else (-lf if fm.forward is not None else np.zeros_like(sd.bwd[i]))
         epe_l.append(0.5 * (M.epe(lf, tf, m) + M.epe(lb, tb, m)))
         df, db = dis_fields[i]
         if df is not None and db is not None:

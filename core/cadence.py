@@ -395,7 +395,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
     after its run (forward) and before it (backward), divided by the pose intervals; a blob
     that only one side explains keeps its velocity (``core.motion.mirror_unexplained``, here
     in velocities, so the other pose's interval does not matter)."""
-    from .motion import PairMotion, mirror_unexplained
+    from .motion import PairMotion, gray8_of, mirror_unexplained, side_error
     n = finder.n
     _, mask, prep = get(i)
     held = finder.held(i)
@@ -459,6 +459,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
                                                  plan.dt_bwd[b.label])
     vel: Dict[str, Optional[PairMotion]] = {}
     dtmaps = {}
+    dluts = {}
     for name, dts in (("fwd", plan.dt_fwd), ("bwd", plan.dt_bwd)):
         tlut, tmap, disp, pms, guess = sides[name]
         dlut = np.ones(nlab, np.float32)
@@ -466,6 +467,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
             dlut[lab] = dt
         dmap = dlut[lab_box]                       # pose interval per pixel of the box
         dtmaps[name] = dmap
+        dluts[name] = dlut
         if not pms:
             vel[name] = None
             continue
@@ -478,7 +480,7 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
             full_d = np.ones(mask.shape, np.float32)
             full_t[box], full_d[box] = tmap, dmap
             field_v = pose_velocity(disp, full_d, full_t, mask, i, step, finder)
-        blobs, unexplained = [], []
+        blobs, unexplained, started = [], [], []
         for t, pm in pms.items():
             for m in pm.blobs:
                 if tlut[m.label] == t:
@@ -486,10 +488,11 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
                     blobs.append(replace(m, angle=m.angle / dt,
                                          translation=(m.translation[0] / dt, m.translation[1] / dt)))
             unexplained += [lab for lab in pm.unexplained if tlut[lab] == t]
+            started += [lab for lab in pm.started if tlut[lab] == t]
         # a blob without a target on this side (its run reaches the shot's end) is unexplained
         unexplained += [lab for lab in range(1, nlab) if tlut[lab] == -1]
         vel[name] = PairMotion(field_v.astype(np.float32, copy=False), blobs, unexplained,
-                               guessed=guess if guess.any() else None)
+                               guessed=guess if guess.any() else None, started=started)
     fwd, bwd = vel["fwd"], vel["bwd"]
     from .coherence import implausible_sides
     # in velocities: pose intervals cancel; the silhouette confirms a long side only where
@@ -500,7 +503,19 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
     implausible_sides(fwd, bwd, labels, prep.blobs,
                       (get(i + 1)[1], get(i - 1)[1]) if ones and fwd is not None
                       and bwd is not None else None)
-    mirror_unexplained(fwd, bwd, labels)
+
+    def keeps_own(forward: bool, lab: int, box, sel: np.ndarray, own: np.ndarray,
+                  mirrored: np.ndarray) -> bool:
+        # a started blob keeps its own velocity where it explains its target pose at least as
+        # well as the other side's mirrored one (locked off: velocity x interval = displacement)
+        name = "fwd" if forward else "bwd"
+        t = int(sides[name][0][lab])
+        if finder.camera is not None or t < 0:
+            return False
+        dt = float(dluts[name][lab])
+        a8, b8 = gray8_of(prep), gray8_of(get(t)[2])
+        return side_error(a8, b8, box, sel, own * dt) <= side_error(a8, b8, box, sel, mirrored * dt)
+    mirror_unexplained(fwd, bwd, labels, keeps_own)
     f = None if fwd is None else fwd.field
     b = None if bwd is None else bwd.field
 

@@ -152,7 +152,10 @@ def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blo
         for pm, long_, short, m_side in ((forward, f, b, masks[0] if masks else None),
                                          (backward, b, f, masks[1] if masks else None)):
             if (short >= MOVING_PX and long_ > PLAUSIBLE_FACTOR * short + PLAUSIBLE_PX
-                    and blob.label not in pm.unexplained):
+                    and (blob.label not in pm.unexplained or blob.label in pm.started)):
                 if m_side is not None and long_ <= _silhouette_reach(labels, blob, m_side):
                     continue            # the silhouette went that far: a real change of speed
-                pm.unexplained.append(blob.label)
+                if blob.label in pm.started:
+                    pm.started.remove(blob.label)
+                else:
+                    pm.unexplained.append(blob.label)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import weakref
 from dataclasses import dataclass, field, replace
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -58,6 +58,9 @@ class PairMotion:
     partial: labels of matched blobs whose one motion explains under
         :data:`core.objects.PARTIAL` of them (another object may be merged into them: the
         motions of the frame's other pair are then worth trying, ``carry=``).
+    started: the labels of ``unexplained`` whose silhouette was found in b (their flow
+        started from there: a body no rigid motion explains, not one that left or vanished);
+        :func:`mirror_unexplained` keeps their field.
     """
 
     field: np.ndarray
@@ -67,6 +70,7 @@ class PairMotion:
     guessed: Optional[np.ndarray] = None
     objects: Optional[np.ndarray] = None
     partial: List[int] = field(default_factory=list)
+    started: List[int] = field(default_factory=list)
 
 
 @dataclass
@@ -747,7 +751,7 @@ def finish_pair(e: ExplainedPair) -> PairMotion:
         _roll_balls(init, fa, gray_b, a8, b8, mask_b, grown, box, settings.flow)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
     return PairMotion(field_out, e.blobs, e.unexplained, e.rigid, e.guessed, e.objects,
-                      e.partial)
+                      e.partial, sorted(started))
 
 
 def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
@@ -790,8 +794,31 @@ def estimate_motion(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray
                                                hold_ring=hold_ring, priors=priors), carry))
 
 
+def gray8_of(prep: FrameData) -> np.ndarray:
+    """The frame's 8-bit display gray (computed from its gray where not yet)."""
+    return to_gray8(prep.gray) if prep.gray8 is None else prep.gray8
+
+
+def side_error(a8: np.ndarray, b8: np.ndarray, box: Tuple[slice, slice], sel: np.ndarray,
+               vectors: np.ndarray) -> float:
+    """Mean absolute difference of 8-bit gray between frame a at the pixels ``sel`` (bool, of
+    ``box``'s shape) and frame b sampled (bilinear) where ``vectors`` ((N, 2) pixels, a -> b,
+    in the order of ``np.nonzero(sel)``) point."""
+    ys, xs = box
+    gy, gx = np.mgrid[ys, xs].astype(np.float32)
+    gx[sel] += vectors[:, 0]
+    gy[sel] += vectors[:, 1]
+    wb = cv2.remap(b8, gx, gy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return float(cv2.absdiff(np.ascontiguousarray(a8[box]), wb)[sel].mean())
+
+
+#: keeps_own(forward, label, box, sel, own, mirrored) -> bool: whether a started blob keeps its
+#: own vectors (N, 2) on ``sel`` (of ``box``) rather than the other side's mirrored ones
+Judge = Callable[[bool, int, Tuple[slice, slice], np.ndarray, np.ndarray, np.ndarray], bool]
+
+
 def mirror_unexplained(forward: Optional[PairMotion], backward: Optional[PairMotion],
-                       labels: np.ndarray) -> None:
+                       labels: np.ndarray, keeps_own: Optional[Judge] = None) -> None:
     """Constant velocity where one side of a frame has no explanation: a blob that is
     unexplained towards i+1 but explained towards i-1 (an object leaving the frame, or
     vanishing, after frame i) takes forward = -backward on its pixels, and the other way round
@@ -802,7 +829,11 @@ def mirror_unexplained(forward: Optional[PairMotion], backward: Optional[PairMot
     ``R^-1 (x - c) + c - t - x`` (the centroid goes on at the same velocity, the blob goes on
     turning at the same rate); otherwise ``-field``. Pixels of a merged blob that no motion
     explains on one side (``PairMotion.guessed``) and the other side does take ``-field`` of
-    the other side too. Edits the fields in place."""
+    the other side too. A blob whose silhouette was found on its side (``PairMotion.started``:
+    a body no rigid motion explains, which did not leave) keeps its own field where
+    ``keeps_own`` says so (it explains the target frame at least as well as the mirrored one:
+    the body changed speed or direction; see :func:`side_error`), always when ``keeps_own`` is
+    None. Edits the fields in place."""
     if forward is None or backward is None:
         return
     for src, dst in ((backward, forward), (forward, backward)):
@@ -815,17 +846,24 @@ def mirror_unexplained(forward: Optional[PairMotion], backward: Optional[PairMot
         rigid = {m.label: m for m in src.blobs if m.matched}
         for lab in set(dst.unexplained) - set(src.unexplained):
             sel = labels == lab
+            ys, xs = np.nonzero(sel)
+            if ys.size == 0:
+                continue
+            box = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+            inside = sel[box]
             m = rigid.get(lab)
             if m is None:
-                dst.field[sel] = -src.field[sel]
-                continue
-            # the mirrored rigid motion: angle -a, translation -t about the same centroid,
-            # built on the blob's bounding box only
-            ys, xs = np.nonzero(sel)
-            box = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
-            cx, cy = m.centroid
-            mirrored = replace(m, angle=-m.angle, centroid=(cx - xs.min(), cy - ys.min()),
-                               translation=(-m.translation[0], -m.translation[1]))
+                mirrored_v = -src.field[box][inside]
+            else:
+                # the mirrored rigid motion: angle -a, translation -t about the same centroid,
+                # built on the blob's bounding box only
+                cx, cy = m.centroid
+                mirrored = replace(m, angle=-m.angle, centroid=(cx - xs.min(), cy - ys.min()),
+                                   translation=(-m.translation[0], -m.translation[1]))
+                mirrored_v = blob_field(labels[box], [mirrored])[inside]
             sub = dst.field[box]
-            sub[sel[box]] = blob_field(labels[box], [mirrored])[sel[box]]
+            if lab in dst.started and (keeps_own is None or keeps_own(
+                    dst is forward, lab, box, inside, sub[inside], mirrored_v)):
+                continue
+            sub[inside] = mirrored_v
 

@@ -30,7 +30,7 @@ from .files import top_missing
 from .frames_io import (FrameSequence, PathLike, check_output_location, file_digest,
                         open_sequence, write_image)
 from .motion import (ExplainedPair, PairMotion, TrackedPair, explain_pair, finish_pair,
-                     frame_data, mirror_unexplained, track_pair)
+                     frame_data, gray8_of, mirror_unexplained, side_error, track_pair)
 from .objects import carried, carry, invert, news, scaled
 from .plate import load_plate, match_exposure, shot_noise
 from .shadow import separate_shadows, track_shadows
@@ -407,12 +407,18 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         fwd = pair(i, i + 1, opposite_prior(bwd.blobs) if bwd is not None else None)
         # the estimates are kept for the neighbours' analyses: edited here on copies
         fwd, bwd = (None if pm is None else replace(pm, field=pm.field.copy(),
-                                                    unexplained=list(pm.unexplained))
+                                                    unexplained=list(pm.unexplained),
+                                                    started=list(pm.started))
                     for pm in (fwd, bwd))
         implausible_sides(fwd, bwd, prep.labels, prep.blobs,
                           (get(i + 1)[1], get(i - 1)[1]) if fwd is not None and bwd is not None
                           else None)
-        mirror_unexplained(fwd, bwd, prep.labels)
+
+        def keeps_own(forward: bool, lab: int, box, sel, own, mirrored) -> bool:
+            # a started blob keeps its own field where it explains its neighbour as well
+            a8, b8 = gray8_of(prep), gray8_of(get(i + 1 if forward else i - 1)[2])
+            return side_error(a8, b8, box, sel, own) <= side_error(a8, b8, box, sel, mirrored)
+        mirror_unexplained(fwd, bwd, prep.labels, keeps_own)
         f, b = fld(fwd), fld(bwd)
         # the neighbours' masks are in the window already (their pairs were estimated)
         m_prev = get(i - 1)[1] if shots.same_shot(i, i - 1) and mask.any() else None

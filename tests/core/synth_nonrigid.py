@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, List, Tuple
+from typing import Callable, List, Optional, Tuple
 
 import cv2
 import numpy as np
@@ -179,15 +179,20 @@ class BendingSheet:
         return self.masks[i]
 
 
-def bending_sheet(step: float = 40.0, n: int = 3, seed: int = 7) -> BendingSheet:
+def bending_sheet(step: float = 40.0, n: int = 3, seed: int = 7,
+                  poses: Optional[List[Tuple[float, float, float, float, float]]] = None
+                  ) -> BendingSheet:
     """A 56 x 90 px textured sheet moving right ``step`` px/frame (and a little down) while it
-    bows by +-14 px and stretches by +-12 % from frame to frame."""
+    bows by +-14 px and stretches by +-12 % from frame to frame; or through the given
+    ``poses`` (:class:`BendingSheet`: px, py, sx, sy, bow per frame)."""
     size = (56, 90)
     w, h = size
     sheet = colour(texture(h, w, seed + 100, 0.55, 0.98), (0.9, 1.0, 0.8))
     bg = _backdrop(seed)
-    poses = [(72.4 + k * step, 116.3 + 3.1 * k, 1.0 + 0.12 * (-1) ** k, 1.0 - 0.06 * (-1) ** k,
-              14.0 * (-1) ** k) for k in range(n)]
+    if poses is None:
+        poses = [(72.4 + k * step, 116.3 + 3.1 * k, 1.0 + 0.12 * (-1) ** k,
+                  1.0 - 0.06 * (-1) ** k, 14.0 * (-1) ** k) for k in range(n)]
+    n = len(poses)
     shot = BendingSheet([], srgb_to_linear(bg), [], poses, size)
     ys, xs = np.mgrid[0:H, 0:W].astype(np.float32)
     alpha_src = np.zeros((h + 2, w + 2), np.float32)

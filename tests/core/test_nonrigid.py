@@ -148,3 +148,21 @@ def test_texture_start_follows_the_rolling_texture():
     err = np.linalg.norm(start.at(xs.astype(np.float32), ys.astype(np.float32))
                          - shot.true_field(0, 1)[ys, xs], axis=-1)
     assert err.mean() < 3.0  # the silhouette's shift alone is ~20 px off on average
+
+
+def test_a_body_found_by_its_silhouette_keeps_its_own_motion():
+    # rigid from frame 0 to 1 (matched), then it bends and turns down from 1 to 2 (no rigid
+    # motion, found by its silhouette): frame 1's forward field is its own, not the backward
+    # one mirrored (constant velocity is for a body that left or vanished)
+    from core.motion import mirror_unexplained
+    shot = sn.bending_sheet(poses=[(72.4, 96.3, 1.12, 0.94, 14.0), (112.4, 96.3, 1.12, 0.94, 14.0),
+                                   (150.4, 118.3, 0.88, 1.06, -14.0)])
+    masks = [moving_mask(f, shot.plate) for f in shot.frames]
+    bwd = estimate_motion(shot.frames[1], masks[1], shot.frames[0], masks[0], EstimateSettings())
+    fwd = estimate_motion(shot.frames[1], masks[1], shot.frames[2], masks[2], EstimateSettings())
+    assert bwd.blobs[0].matched and not fwd.blobs[0].matched
+    assert fwd.unexplained == fwd.started == [fwd.blobs[0].label]
+    mirror_unexplained(fwd, bwd, find_blobs(masks[1])[0])
+    on = shot.seen(1, 2) & masks[1]
+    err = np.linalg.norm(fwd.field - shot.true_field(1, 2), axis=-1)[on]
+    assert err.mean() < 1.0  # the mirrored backward motion is ~26 px off
