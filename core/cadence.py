@@ -556,11 +556,13 @@ class pose_frame_motion:
 
     def keep(self, i: int) -> Tuple[int, int]:
         """(first, last) frames worth keeping in memory when analysing frame i in order: its
-        run and one frame more before it, its neighbours, and the frames ahead the next runs
-        may need; the hold tests of older frames are remembered as change maps, so an older
-        frame asked for again (rarely) is read again."""
+        run and the frame before it (and the one before that when it holds: the previous
+        pose's first frame), and the frames ahead the next runs may need; the hold tests of
+        older frames are remembered as change maps, so an older frame asked for again (rarely)
+        is read again."""
         s, e = self.finder.run(i)
-        return min(s, i) - 2, i + MAX_HOLD + 1
+        before = min(s, i) - 1
+        return before - int(self.finder.held(before)), i + MAX_HOLD + 1
 
     def __call__(self, i: int):
         from .cache import FrameMotion
