@@ -386,6 +386,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         if est.holds:
             pf, a = shot_poses(i)
             lo, hi = (a + k for k in pf.keep(i - a))
+            if done == 1 or todo[done - 2] != i - 1:
+                lo = min(lo, i - 2)   # frame i-1's own analysis (its forward) is not known
         else:
             lo, hi = i - 1, i + 1
         for j in [j for j in window if j < lo or j > hi]:
