@@ -32,6 +32,7 @@ from .frames_io import (FrameSequence, PathLike, check_output_location, file_dig
 from .motion import (ExplainedPair, PairMotion, TrackedPair, explain_pair, finish_pair,
                      frame_data, gray8_of, mirror_unexplained, side_error, track_pair)
 from .objects import carried, carry, invert, news, scaled
+from .turning import turning_parts
 from .plate import load_plate, match_exposure, shot_noise
 from .shadow import separate_shadows, track_shadows
 from .progress import Progress, as_progress
@@ -328,6 +329,28 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                                                   if prv is not None else None))
         return replace(m, forward=f, backward=b, confidence=conf)
 
+    def with_turning(i: int, m: FrameMotion) -> FrameMotion:
+        # the parts of a turning object that the mask misses (a hub turning in place), for
+        # frames on ones in a locked-off shot (core.turning)
+        cad = m.cadence
+        on_ones = cad is None or (not cad.held and cad.run[1] == 1
+                                  and all(o == 1 for o in cad.objects)
+                                  and cad.intervals == (1.0, 1.0))
+        if (m.forward is None or m.backward is None or not m.mask.any() or not on_ones
+                or (m.camera is not None and m.camera.moving)
+                or not (shots.same_shot(i, i + 1) and shots.same_shot(i, i - 1))):
+            return m
+        prep = get(i)[2]
+        found = turning_parts(gray8_of(prep), gray8_of(get(i + 1)[2]), gray8_of(get(i - 1)[2]),
+                              m.mask, prep.labels, prep.blobs, m.forward, m.backward)
+        if found is None:
+            return m
+        mask, f, b = found
+        conf = m.confidence
+        if conf is not None:
+            conf = np.where(mask & ~m.mask, np.float32(1.0), conf).astype(np.float32)
+        return replace(m, mask=mask, forward=f, backward=b, confidence=conf)
+
     def with_shadows(i: int, m: FrameMotion, own: bool = False) -> FrameMotion:
         # frame i's shadows back into its mask, each region tracked on its own into the
         # neighbour frames (across a hold it moves with its caster: the neighbours repeat a pose).
@@ -399,7 +422,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         forget(lo, hi)
         if est.holds:
             pm = replace(pf(i - a), camera=shots.camera(i))
-            tm = trusted(i, pm)      # new fields when limited, else the pose's (shared)
+            tm = with_turning(i, trusted(i, pm))   # new fields when limited or turned, else shared
             cache.save(i, with_shadows(i, tm, own=tm is not pm))
             prog.update("analyze", done, len(todo))
             continue
@@ -427,8 +450,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         m_next = get(i + 1)[1] if shots.same_shot(i, i + 1) and mask.any() else None
         beyond = beyond_at_analysis(mask, f, b, m_prev, m_next)  # None off the frame edge
         nbm = (m_prev, m_next) if (m_prev is not None or m_next is not None) else None
-        cache.save(i, with_shadows(i, trusted(i, FrameMotion(mask, f, b, beyond, nbm,
-                                                             camera=shots.camera(i)))))
+        cache.save(i, with_shadows(i, with_turning(i, trusted(
+            i, FrameMotion(mask, f, b, beyond, nbm, camera=shots.camera(i))))))
         prog.update("analyze", done, len(todo))
     return cache
 

@@ -196,16 +196,28 @@ def static_shot(n: int = 3, noise: float = 2.0 / 255.0) -> Shot:
     return Shot(frames, srgb_to_linear(bg), [np.zeros((H, W), bool)] * n, [eye] * n, [0.0] * n)
 
 
+#: radius (px) of the rotor's turning hub
+HUB_RADIUS = 26
+
+
 def rotor(n: int = 6, step_deg: float = -40.0, hub: Tuple[float, float] = (160.0, 120.0),
-          radius: float = 62.0, seed: int = 11) -> Shot:
+          radius: float = 62.0, seed: int = 11, turning_hub: bool = False) -> Shot:
     """Three identical textured 64x22 blades on a flat hub (part of the backdrop, so each
     blade is a blob of its own) turning in place ``step_deg`` deg/frame about ``hub``: a blade
     turned by ``step_deg`` looks the same as its neighbour turned by ``step_deg + 120``.
     ``placements`` holds blade 0's; ``parts[k][b]`` blade b's in frame k; the angles are
-    blade 0's."""
+    blade 0's. turning_hub: the hub is a textured disc (radius ``HUB_RADIUS``) turning with the
+    blades: its silhouette never moves, so a temporal median keeps it in the plate;
+    ``hub_placements[k]`` is its map in frame k (the blades' turn about ``hub``)."""
     bg = colour(texture(H, W, seed, 0.12, 0.42), (1.0, 0.95, 0.9))
     hub_px = (int(round(hub[0])), int(round(hub[1])))
-    cv2.circle(bg, hub_px, 26, (0.5, 0.5, 0.55), -1, cv2.LINE_AA)
+    if not turning_hub:
+        cv2.circle(bg, hub_px, 26, (0.5, 0.5, 0.55), -1, cv2.LINE_AA)
+    size = 2 * HUB_RADIUS + 8
+    hub_tex = colour(texture(size, size, seed + 200, 0.55, 0.98), (1.0, 0.9, 0.75))
+    hub_alpha = np.zeros((size, size), np.float32)
+    cv2.circle(hub_alpha, (size // 2, size // 2), HUB_RADIUS, 1.0, -1, cv2.LINE_AA)
+    hub_places = []
     blade = colour(texture(22, 64, seed + 100, 0.62, 0.98), (0.95, 1.0, 0.85))
     centre = (31.5, 10.5)
     frames, masks, places, angles = [], [], [], []
@@ -213,6 +225,13 @@ def rotor(n: int = 6, step_deg: float = -40.0, hub: Tuple[float, float] = (160.0
         srgb = bg.copy()
         m_all = np.zeros((H, W), bool)
         pl = []
+        if turning_hub:
+            ha = affine(math.radians(10.0 + k * step_deg), (size // 2, size // 2), hub)
+            o = cv2.warpAffine(hub_tex, ha[:2], (W, H), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
+            al = cv2.warpAffine(hub_alpha, ha[:2], (W, H), flags=cv2.INTER_LINEAR)[..., None]
+            srgb = al * o + (1.0 - al) * srgb
+            hub_places.append(ha)
         for b in range(3):
             ang = math.radians(10.0 + k * step_deg + 120.0 * b)
             a = affine(ang, centre, (hub[0] + radius * math.cos(ang), hub[1] + radius * math.sin(ang)))
@@ -229,6 +248,7 @@ def rotor(n: int = 6, step_deg: float = -40.0, hub: Tuple[float, float] = (160.0
         angles.append(math.radians(10.0 + k * step_deg))
     shot = Shot(frames, srgb_to_linear(bg), masks, [p[0] for p in places], angles)
     shot.parts = places  # type: ignore[attr-defined]
+    shot.hub_placements = hub_places  # type: ignore[attr-defined]
     return shot
 
 
