@@ -25,7 +25,7 @@ from .files import write_bytes_atomic
 
 #: the layout and meaning of the cached motion: raised whenever the estimator would cache
 #: different motion for the same frames and settings, so that older caches re-estimate
-CACHE_VERSION = 10
+CACHE_VERSION = 11
 MANIFEST = "locus-cache.json"
 #: name of the motion cache folder inside an output folder when no cache folder is given
 DEFAULT_FOLDER = ".locus-cache"

@@ -109,6 +109,16 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             thresholds[k] = segmentation_threshold(seq, est, cache, k,
                                                    list(shots.track.shots[k].frames()))
         return thresholds[k]
+
+    noises: Dict[int, Optional[float]] = {}
+
+    def noise_of(j: int) -> Optional[float]:
+        """Shot j's noise when the threshold is derived from it (with the user's own: None)."""
+        k = shots.shot_index(j)
+        if k not in noises:
+            threshold_of(j)    # measures and caches it
+            noises[k] = None if est.threshold is not None else cache.load_noise(k)
+        return noises[k]
     window: Dict[int, Tuple[np.ndarray, np.ndarray, object]] = {}   # (gray, mask, FrameData)
     shadows: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}   # (shadow, its layer) of window's frames
     displays: Dict[int, Tuple[np.ndarray, np.ndarray]] = {}
@@ -132,7 +142,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             plate_rgb, plate_disp = plate_of(j)
             m = np.asarray(segment_frame(rgb, plate_rgb, threshold_of(j),
                                          min_area=int(est.min_blob_area), frame_display=disp,
-                                         plate_display=plate_disp), bool)
+                                         plate_display=plate_disp, noise=noise_of(j)), bool)
             # cast shadows apart: an object is tracked without the shadow it touches (core.shadow)
             if m.any():
                 obj, sh, dark = separate_shadows(rgb, match_exposure(plate_rgb, rgb, m), m,

@@ -39,7 +39,7 @@ from .colour import linear_to_srgb, luma
 from .errors import LocusError
 
 __all__ = ["Blob", "display_gray", "display_rgb", "fast_luma", "colour_distance", "noise_sigma",
-           "auto_threshold", "moving_mask", "segment_frame", "find_blobs", "blob_orientation"]
+           "auto_threshold", "grow_level", "moving_mask", "segment_frame", "find_blobs", "blob_orientation"]
 
 _KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
 
@@ -150,6 +150,21 @@ NOISE_K = 3.5
 THRESHOLD_FLOOR = 0.078
 #: ... nor above this (fraction of the display range)
 THRESHOLD_CEIL = 0.25
+#: a region grows from the pixels above the threshold over the connected pixels above this
+#: fraction of it (hysteresis): a dark object on a dark backdrop, ~10-15 levels of 255 apart,
+#: is found whole from the parts of its texture that stand out ...
+GROW_FRACTION = 0.5
+#: ... but never over pixels within this many standard deviations of the footage's noise (the
+#: MAD-based sigma understates the heavy tails of compressed footage and foliage: a tree in
+#: the wind at sigma 0.013 does not grow; where the threshold is NOISE_K sigma nothing does) ...
+GROW_NOISE_K = 6.5
+#: ... and only over pixels at least this deep inside an area that differs as much (a
+#: consistent difference, not scattered noisy pixels nor a strip along an outline) ...
+GROW_DEPTH = 2
+#: ... where the local means (this many pixels square) differ as much too ...
+GROW_MEAN = 7
+#: ... from regions holding at least this many pixels above the threshold itself
+SEED_MIN = 8
 #: around the mask, pixels whose difference exceeds this fraction of the threshold are taken
 #: in, RIM_STEPS pixels deep: the anti-aliased rim (part object, part backdrop) moves with it
 RIM_FRACTION = 0.75
@@ -224,22 +239,26 @@ def _fill_holes(m: np.ndarray) -> np.ndarray:
 
 def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
                 min_area: int = 64, *, frame_display: Optional[np.ndarray] = None,
-                plate_display: Optional[np.ndarray] = None) -> np.ndarray:
+                plate_display: Optional[np.ndarray] = None,
+                noise: Optional[float] = None) -> np.ndarray:
     """Moving mask of eq. 1 in colour: the pixels whose :func:`colour_distance` to the plate
-    exceeds ``threshold`` (a fraction of the display range), minus specks (open + close, then
-    regions under ``min_area`` pixels; the thin parts the open takes that no 1-px shift of the
-    plate explains are kept, :func:`_thin_parts`), with the holes each region encloses filled and its
-    anti-aliased rim taken in (up to RIM_STEPS pixels around it where the distance exceeds
-    RIM_FRACTION of the threshold). frame, plate: linear float32 (H, W, 3|4) (or (H, W) linear
-    gray). Returns bool (H, W). frame_display / plate_display: optional precomputed
-    :func:`display_rgb` of the frame / plate (saves re-encoding a plate shared by every frame)."""
+    exceeds ``threshold`` (a fraction of the display range), grown over the connected pixels
+    that differ consistently by more than the noise (:func:`_hysteresis`), minus specks (open
+    + close, then regions under ``min_area`` pixels; the thin parts the open takes that no 1-px
+    shift of the plate explains are kept, :func:`_thin_parts`), with the holes each region
+    encloses filled and its anti-aliased rim taken in (up to RIM_STEPS pixels around it where
+    the distance exceeds RIM_FRACTION of the threshold). frame, plate: linear float32 (H, W,
+    3|4) (or (H, W) linear gray). noise: the footage's noise (:func:`noise_sigma`; default
+    ``threshold / NOISE_K``, the most a threshold derived from it allows). Returns bool (H, W).
+    frame_display / plate_display: optional precomputed :func:`display_rgb` of the frame /
+    plate (saves re-encoding a plate shared by every frame)."""
     if not (0.0 < float(threshold) < 1.0):
         raise LocusError(f"threshold must be in (0, 1), got {threshold}")
     if frame.shape[:2] != plate.shape[:2]:
         raise LocusError(f"frame size {frame.shape[1]}x{frame.shape[0]} differs from the plate's "
                          f"{plate.shape[1]}x{plate.shape[0]}")
     diff = _difference(frame, plate, frame_display, plate_display)
-    raw = (diff > np.float32(threshold)).astype(np.uint8)
+    raw, grown = _hysteresis(diff, float(threshold), noise, frame, plate)
     m = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
     thin = _thin_parts(raw, m, frame, plate, float(threshold), int(min_area), frame_display,
                        plate_display)
@@ -252,7 +271,12 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
         keep[0] = False
         m = keep[labels].astype(np.uint8)
     if m.any():
-        m = _grow_rim(_fill_holes(m), diff > np.float32(RIM_FRACTION * float(threshold)))
+        rim = diff > np.float32(RIM_FRACTION * float(threshold))
+        if grown.any():
+            # the rim of a region that grew is taken in down to the level it grew over
+            near = cv2.dilate(grown.astype(np.uint8), _KERNEL, iterations=RIM_STEPS) > 0
+            rim |= near & (diff > np.float32(grow_level(threshold, noise)))
+        m = _grow_rim(_fill_holes(m), rim)
     return m.astype(bool)
 
 
@@ -329,6 +353,79 @@ def _thin_parts(raw: np.ndarray, opened: np.ndarray, frame: np.ndarray, plate: n
     return (line[labels] & (out > 0)).astype(np.uint8)
 
 
+def grow_level(threshold: float, noise: Optional[float] = None) -> float:
+    """The difference (fraction of the display range) a region grows over: GROW_FRACTION of
+    the threshold, at least GROW_NOISE_K times the noise (``threshold / NOISE_K`` when not
+    given). At or above the threshold nothing grows."""
+    sigma = float(threshold) / NOISE_K if noise is None else float(noise)
+    return max(GROW_FRACTION * float(threshold), GROW_NOISE_K * sigma)
+
+
+def _shading(frame: np.ndarray, plate: np.ndarray, where: np.ndarray) -> np.ndarray:
+    """bool (H, W): the pixels of ``where`` at which the frame is the plate lit differently
+    (a soft shadow, bounce light), by :mod:`core.shadow`'s tests over its WINDOW neighbourhood
+    (linear light): the chromaticities agree and the luma textures correlate. A brighter
+    window must show texture (a flat patch brighter than a flat backdrop is taken for an
+    object: a dark card on a dark backdrop); a darker one may be flat (a shadow on a wall)."""
+    from .shadow import CHROMA_TOL, FLAT, NCC_MIN, WINDOW, _box, local_ncc
+    out = np.zeros(where.shape, bool)
+    x, y, w, h = cv2.boundingRect(where.astype(np.uint8))
+    m = WINDOW
+    H, W = where.shape
+    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + w + m, W), min(y + h + m, H)
+    f = np.ascontiguousarray(np.asarray(frame, np.float32)[y0:y1, x0:x1, :3])
+    p = np.ascontiguousarray(np.asarray(plate, np.float32)[y0:y1, x0:x1, :3])
+    fb, pb = _box(f, WINDOW), _box(p, WINDOW)
+    cf = fb / np.maximum(fb.sum(axis=2, keepdims=True), 1e-6)
+    cp = pb / np.maximum(pb.sum(axis=2, keepdims=True), 1e-6)
+    fl, pl = fast_luma(f), fast_luma(p)
+    mf, mp = _box(fl, WINDOW), _box(pl, WINDOW)
+    ok = np.abs(cf - cp).max(axis=2) <= CHROMA_TOL
+    ok &= local_ncc(fl, pl, WINDOW) >= NCC_MIN
+    flat = np.sqrt(np.maximum(_box(pl * pl, WINDOW) - mp * mp, 0.0)) <= FLAT * np.maximum(mp, 1e-6)
+    ok &= (mf < mp) | ~flat
+    out[y0:y1, x0:x1] = ok
+    return out & where
+
+
+def _hysteresis(diff: np.ndarray, threshold: float, noise: Optional[float],
+                frame: np.ndarray, plate: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """(uint8 mask, bool grown pixels): the pixels above ``threshold``, and with them the
+    connected regions of pixels above :func:`grow_level` that hold at least SEED_MIN of
+    them, a pixel taken in only GROW_DEPTH or more inside such an area (a consistent
+    difference: a dark object on a dark backdrop; not the noise, whose exceedances are
+    scattered, nor a strip along an outline) and not where the frame is the plate lit
+    differently (:func:`_shading`). frame, plate: linear, as :func:`moving_mask` has them."""
+    seed = diff > np.float32(threshold)
+    low = grow_level(threshold, noise)
+    if low >= threshold or not seed.any():
+        return seed.astype(np.uint8), np.zeros(seed.shape, bool)
+    # the pixels at least GROW_DEPTH inside an area above the grow level (its specks closed):
+    # the level's edge and strips along an outline (an anti-aliased rim, a thin shadow) do
+    # not grow; the rim pass takes the edge of what did
+    weak = cv2.morphologyEx((diff > np.float32(low)).astype(np.uint8), cv2.MORPH_CLOSE, _KERNEL)
+    side = 2 * GROW_DEPTH + 1
+    cand = (cv2.erode(weak, np.ones((side, side), np.uint8)) > 0) & ~seed
+    if cand.any() and np.ndim(frame) == 3 and np.ndim(plate) == 3:
+        # the difference of the local means too (over GROW_MEAN pixels square): an offset
+        # (a dark card brighter than its backdrop) keeps it, texture moved about in place (a
+        # hub turning, leaves, a plate off by a pixel) and noise average out
+        fm = cv2.blur(display_rgb(frame), (GROW_MEAN, GROW_MEAN))
+        pm = cv2.blur(display_rgb(plate), (GROW_MEAN, GROW_MEAN))
+        cand &= colour_distance(fm, pm) > np.float32(low)
+    if cand.any() and np.ndim(frame) == 3 and np.ndim(plate) == 3:
+        from .shadow import GROW
+        # a change of the lighting (a soft shadow, bounce light) is not grown over, nor the
+        # windows straddling its edge, which fail its tests
+        sh = _shading(frame, plate, cand).astype(np.uint8)
+        cand &= ~(cv2.dilate(sh, _KERNEL, iterations=GROW) > 0)
+    grow = (seed | cand).astype(np.uint8)
+    n, labels = cv2.connectedComponents(grow, connectivity=8, ltype=cv2.CV_32S)
+    keep = np.bincount(labels[seed], minlength=n) >= SEED_MIN
+    keep[0] = False
+    return keep[labels].astype(np.uint8), keep[labels] & cand
+
+
 def _single_label(labels: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """(largest label in each pixel's 3x3 neighbourhood, True where every nonzero label there
     is that one)."""
@@ -358,7 +455,8 @@ def _grow_rim(m: np.ndarray, low: np.ndarray) -> np.ndarray:
 
 def segment_frame(frame: np.ndarray, plate: np.ndarray, threshold: float, min_area: int = 64,
                   *, frame_display: Optional[np.ndarray] = None,
-                  plate_display: Optional[np.ndarray] = None) -> np.ndarray:
+                  plate_display: Optional[np.ndarray] = None,
+                  noise: Optional[float] = None) -> np.ndarray:
     """:func:`moving_mask` of a frame against the plate brought to the frame's exposure first
     (:func:`core.plate.exposure_gain` over the whole frame: the median ratio is not moved by
     the moving minority), so that a flickering exposure is not taken for motion. Arguments as
@@ -375,7 +473,7 @@ def segment_frame(frame: np.ndarray, plate: np.ndarray, threshold: float, min_ar
     if frame_display is None:
         frame_display = display_rgb(rgb)
     return moving_mask(rgb, prgb, threshold, min_area, frame_display=frame_display,
-                       plate_display=plate_display)
+                       plate_display=plate_display, noise=noise)
 
 
 def blob_orientation(moments: dict) -> float:

@@ -123,3 +123,68 @@ def test_flicker_is_not_motion():
     frame = np.where(truth[..., None], srgb_to_linear(_hue_object(bg, 0.1)), plate) * 1.15
     m = segment_frame(frame, plate, 0.078)
     assert np.array_equal(m, truth)
+
+
+def _dark_scene(sigma: float, seed: int = 3):
+    """A dark, faintly textured backdrop (display 0.13-0.14) and a card 12 levels of 255 brighter than
+    the backdrop under it on average, with a faint texture of its own (a fine grain of 6 levels, and up to 10 more levels
+    where a part of it stands out above the threshold's floor); display noise ``sigma``.
+    (plate, frame) linear, card mask."""
+    rng = np.random.default_rng(seed)
+    t = cv2.resize(rng.random((14, 18)).astype(np.float32), (W, H), interpolation=cv2.INTER_CUBIC)
+    t = (t - t.min()) / (t.max() - t.min())
+    bg = (0.13 + 0.01 * t)[..., None].repeat(3, axis=2).astype(np.float32)
+    card = np.zeros((H, W), bool)
+    card[25:85, 35:115] = True
+    detail = cv2.resize(rng.random((10, 12)).astype(np.float32), (W, H),
+                        interpolation=cv2.INTER_CUBIC)
+    detail = np.clip((detail - detail.min()) / (detail.max() - detail.min()), 0.0, 1.0) ** 2
+    grain = cv2.resize(rng.random((40, 54)).astype(np.float32), (W, H),
+                       interpolation=cv2.INTER_LINEAR)
+    own = np.float32(bg[card].mean()) + (12.0 + 6.0 * grain + 10.0 * detail) / 255.0
+    shown = np.where(card[..., None], own[..., None], bg)      # opaque: the backdrop hidden
+    return srgb_to_linear(bg), _noisy(shown.astype(np.float32), sigma, seed + 1), card
+
+
+@pytest.mark.parametrize("sigma", [0.0005, 0.003])
+def test_dark_card_on_a_dark_noisy_backdrop_is_found_whole(sigma):
+    plate, frame, card = _dark_scene(sigma)
+    d = colour_distance(display_rgb(frame), display_rgb(plate))
+    assert (d[card] <= 0.078).mean() > 0.5           # most of the card under the threshold
+    assert auto_threshold(sigma) == 0.078
+    before = moving_mask(frame, plate, 0.078)        # the noise unknown: no growth
+    assert before[card].mean() < 0.6
+    m = moving_mask(frame, plate, auto_threshold(sigma), noise=sigma)
+    assert m[card].all()
+    ring = cv2.dilate(card.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    assert not (m & ~ring).any()
+
+
+@pytest.mark.parametrize("sigma", [0.004, 0.012, 0.03])
+def test_noisy_static_scene_with_lighting_changes_stays_static(sigma):
+    """Noise alone, a shadow and a patch of bounce light (the plate's texture kept, 0.04 - 0.07
+    apart) next to a small bright object: only the object (and its 3-px rim) is moving,
+    whatever the noise."""
+    bg = _backdrop(5)
+    rng = np.random.default_rng(11)
+    t = cv2.resize(rng.random((30, 40)).astype(np.float32), (W, H), interpolation=cv2.INTER_CUBIC)
+    bg = np.clip(bg + 0.15 * (t[..., None] - 0.5), 0.0, 1.0)        # some texture
+    plate = srgb_to_linear(bg)
+    obj = np.zeros((H, W), bool)
+    obj[50:70, 20:40] = True
+    lit = srgb_to_linear(bg).copy()
+    lit[40:80, 40:90] *= 0.75       # a soft shadow beside the object
+    lit[20:50, 20:60] *= 1.35       # bounce light above it
+    shown = np.where(obj[..., None], np.float32(0.9), linear_to_srgb(lit))
+    frame = _noisy(shown.astype(np.float32), sigma, 12)
+    d = colour_distance(display_rgb(frame), display_rgb(plate))
+    assert np.median(d[40:80, 45:90]) > 0.04         # the lighting changes do differ
+    assert np.median(d[20:45, 20:60]) > 0.04
+    thr = auto_threshold(sigma)
+    m = moving_mask(frame, plate, thr, noise=sigma)
+    grown = cv2.dilate(obj.astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    assert m[obj].all()
+    assert not (m & ~grown).any()
+    # pure noise over a static plate: nothing at all
+    still = _noisy(bg.astype(np.float32), sigma, 13)
+    assert not moving_mask(still, plate, thr, noise=sigma).any()
