@@ -597,11 +597,33 @@ def _quiet_opencv() -> None:
         pass
 
 
+#: arrays of at least this many bytes are mapped from the system and given back when freed
+MMAP_THRESHOLD = 1 << 20
+
+
+def _return_large_arrays() -> bool:
+    """Have glibc's malloc map every allocation of MMAP_THRESHOLD bytes or more on its own, so
+    that a freed frame-sized array goes back to the system at once instead of staying in the
+    heap (at 3840x2160 a frame's float planes are 8-100 MB, and a heap that keeps them raised
+    the peak resident memory by ~400 MB on 6 frames). Only for the command line's own process;
+    True when set (Linux, glibc), False elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6")
+        M_MMAP_THRESHOLD = -3
+        return bool(libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD))
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        return False
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     """Entry point; returns the exit code (0 ok, 2 bad input, 130 cancelled)."""
     args = build_parser().parse_args(argv)
     _pending.clear()
     _quiet_opencv()
+    _return_large_arrays()
     bar = ProgressBar(sys.stderr, quiet=args.quiet)
     progress = Progress(bar)
     previous = None
