@@ -111,6 +111,13 @@ class FrameCadence:
     objects: Tuple[int, ...] = ()
     intervals: Tuple[float, float] = (1.0, 1.0)
 
+    @property
+    def on_ones(self) -> bool:
+        """The frame, and every moving object in it, is a new pose each frame, and its motion is
+        timed by one-frame intervals both ways."""
+        return (self.run[1] == 1 and all(o == 1 for o in self.objects)
+                and self.intervals == (1.0, 1.0))
+
     def to_array(self) -> np.ndarray:
         return np.array([int(self.held), self.run[0], self.run[1], self.intervals[0],
                          self.intervals[1], *self.objects], np.float64)

@@ -343,9 +343,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         # the parts of a turning object that the mask misses (a hub turning in place), for
         # frames on ones in a locked-off shot (core.turning)
         cad = m.cadence
-        on_ones = cad is None or (not cad.held and cad.run[1] == 1
-                                  and all(o == 1 for o in cad.objects)
-                                  and cad.intervals == (1.0, 1.0))
+        on_ones = cad is None or (not cad.held and cad.on_ones)
         if (m.forward is None or m.backward is None or not m.mask.any() or not on_ones
                 or (m.camera is not None and m.camera.moving)
                 or not (shots.same_shot(i, i + 1) and shots.same_shot(i, i - 1))):
@@ -371,8 +369,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         if not sh.any():
             return replace(m, shadow=sh, neighbour_masks=None)
         cad = m.cadence
-        on_ones = cad is None or (cad.run[1] == 1 and all(o == 1 for o in cad.objects)
-                                  and cad.intervals == (1.0, 1.0))
+        on_ones = cad is None or cad.on_ones
 
         def layer(j: int, fld: Optional[np.ndarray]) -> Optional[np.ndarray]:
             if fld is None or not on_ones or not shots.same_shot(i, j):
