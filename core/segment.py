@@ -237,6 +237,47 @@ def _fill_holes(m: np.ndarray) -> np.ndarray:
     return out
 
 
+#: at most this many boxes are worked on one by one (:func:`_cluster_boxes`); more, or boxes
+#: that cover more than half of their bounding box, are worked on as that one box
+MAX_BOXES = 64
+
+
+def _cluster_boxes(where: np.ndarray, margin: int
+                   ) -> List[Tuple[Tuple[slice, slice], Optional[np.ndarray]]]:
+    """Boxes to work on instead of the whole frame, for a computation whose answer at a pixel
+    of ``where`` depends only on the pixels within ``margin`` of it: ((row slice, column
+    slice), the cluster's pixels in the box (bool) or None for all of it), one per cluster of
+    ``where`` (pixels within 2 ``margin`` + 1 px of each other, Chebyshev), each box that
+    cluster's bounding box grown by ``margin`` px and cut to the frame (where it meets the
+    frame's edge, a computation that reflects at the edge sees the frame's own border). Two
+    clusters are more than 2 ``margin`` + 1 px apart, so each pixel's neighbourhood lies in its
+    own box and meets no other cluster. Empty when ``where`` has no pixel."""
+    wu = np.ascontiguousarray(where, dtype=np.uint8) if where.dtype != np.uint8 else where
+    x, y, w, h = cv2.boundingRect(wu)
+    if w == 0:
+        return []
+    H, W = wu.shape
+    m = int(margin)
+    # the clusters, found on the bounding box (grown by the margin) only
+    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + w + m, W), min(y + h + m, H)
+    whole = ((slice(y0, y1), slice(x0, x1)), None)
+    k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * m + 1, 2 * m + 1))
+    grown = cv2.dilate(wu[y0:y1, x0:x1], k)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8,
+                                                           ltype=cv2.CV_32S)
+    if n - 1 > MAX_BOXES or n <= 2:
+        return [whole]
+    area = int(stats[1:, cv2.CC_STAT_WIDTH].astype(np.int64) @ stats[1:, cv2.CC_STAT_HEIGHT])
+    if 2 * area > (x1 - x0) * (y1 - y0):
+        return [whole]
+    out = []
+    for lab in range(1, n):
+        bx, by, bw, bh = (int(v) for v in stats[lab, :4])
+        box = (slice(y0 + by, y0 + by + bh), slice(x0 + bx, x0 + bx + bw))
+        out.append((box, labels[by:by + bh, bx:bx + bw] == lab))
+    return out
+
+
 def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
                 min_area: int = 64, *, frame_display: Optional[np.ndarray] = None,
                 plate_display: Optional[np.ndarray] = None,
@@ -258,7 +299,8 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
         raise LocusError(f"frame size {frame.shape[1]}x{frame.shape[0]} differs from the plate's "
                          f"{plate.shape[1]}x{plate.shape[0]}")
     diff = _difference(frame, plate, frame_display, plate_display)
-    raw, grown = _hysteresis(diff, float(threshold), noise, frame, plate)
+    raw, grown = _hysteresis(diff, float(threshold), noise, frame, plate, frame_display,
+                             plate_display)
     m = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
     thin = _thin_parts(raw, m, frame, plate, float(threshold), int(min_area), frame_display,
                        plate_display)
@@ -366,15 +408,25 @@ def _shading(frame: np.ndarray, plate: np.ndarray, where: np.ndarray) -> np.ndar
     (a soft shadow, bounce light), by :mod:`core.shadow`'s tests over its WINDOW neighbourhood
     (linear light): the chromaticities agree and the luma textures correlate. A brighter
     window must show texture (a flat patch brighter than a flat backdrop is taken for an
-    object: a dark card on a dark backdrop); a darker one may be flat (a shadow on a wall)."""
-    from .shadow import CHROMA_TOL, FLAT, NCC_MIN, WINDOW, _box, local_ncc
+    object: a dark card on a dark backdrop); a darker one may be flat (a shadow on a wall).
+    Worked out in the boxes around the clusters of ``where`` (:func:`_cluster_boxes`)."""
+    from .shadow import WINDOW
     out = np.zeros(where.shape, bool)
-    x, y, w, h = cv2.boundingRect(where.astype(np.uint8))
-    m = WINDOW
-    H, W = where.shape
-    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + w + m, W), min(y + h + m, H)
-    f = np.ascontiguousarray(np.asarray(frame, np.float32)[y0:y1, x0:x1, :3])
-    p = np.ascontiguousarray(np.asarray(plate, np.float32)[y0:y1, x0:x1, :3])
+    frame, plate = np.asarray(frame, np.float32), np.asarray(plate, np.float32)
+    for box, sel in _cluster_boxes(where, WINDOW):
+        ok = _shading_box(frame[box], plate[box])
+        ok &= where[box] if sel is None else (where[box] & sel)
+        out[box] |= ok
+    return out
+
+
+def _shading_box(frame: np.ndarray, plate: np.ndarray) -> np.ndarray:
+    """:func:`_shading`'s tests at every pixel of a box of the frame and plate (linear, (h, w,
+    3+)); bool (h, w). Windows reflect at the box's edges (a box is cut WINDOW px beyond what
+    is asked of it, or at the frame's edge)."""
+    from .shadow import CHROMA_TOL, FLAT, NCC_MIN, WINDOW, _box, local_ncc
+    f = np.ascontiguousarray(frame[..., :3])
+    p = np.ascontiguousarray(plate[..., :3])
     fb, pb = _box(f, WINDOW), _box(p, WINDOW)
     cf = fb / np.maximum(fb.sum(axis=2, keepdims=True), 1e-6)
     cp = pb / np.maximum(pb.sum(axis=2, keepdims=True), 1e-6)
@@ -384,18 +436,21 @@ def _shading(frame: np.ndarray, plate: np.ndarray, where: np.ndarray) -> np.ndar
     ok &= local_ncc(fl, pl, WINDOW) >= NCC_MIN
     flat = np.sqrt(np.maximum(_box(pl * pl, WINDOW) - mp * mp, 0.0)) <= FLAT * np.maximum(mp, 1e-6)
     ok &= (mf < mp) | ~flat
-    out[y0:y1, x0:x1] = ok
-    return out & where
+    return ok
 
 
 def _hysteresis(diff: np.ndarray, threshold: float, noise: Optional[float],
-                frame: np.ndarray, plate: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+                frame: np.ndarray, plate: np.ndarray,
+                frame_display: Optional[np.ndarray] = None,
+                plate_display: Optional[np.ndarray] = None) -> Tuple[np.ndarray, np.ndarray]:
     """(uint8 mask, bool grown pixels): the pixels above ``threshold``, and with them the
     connected regions of pixels above :func:`grow_level` that hold at least SEED_MIN of
     them, a pixel taken in only GROW_DEPTH or more inside such an area (a consistent
     difference: a dark object on a dark backdrop; not the noise, whose exceedances are
     scattered, nor a strip along an outline) and not where the frame is the plate lit
-    differently (:func:`_shading`). frame, plate: linear, as :func:`moving_mask` has them."""
+    differently (:func:`_shading`). frame, plate: linear, as :func:`moving_mask` has them;
+    frame_display / plate_display: their :func:`display_rgb` when known. The tests of the
+    candidate pixels are worked out in boxes around them (:func:`_cluster_boxes`)."""
     seed = diff > np.float32(threshold)
     low = grow_level(threshold, noise)
     if low >= threshold or not seed.any():
@@ -406,14 +461,21 @@ def _hysteresis(diff: np.ndarray, threshold: float, noise: Optional[float],
     weak = cv2.morphologyEx((diff > np.float32(low)).astype(np.uint8), cv2.MORPH_CLOSE, _KERNEL)
     side = 2 * GROW_DEPTH + 1
     cand = (cv2.erode(weak, np.ones((side, side), np.uint8)) > 0) & ~seed
-    if cand.any() and np.ndim(frame) == 3 and np.ndim(plate) == 3:
+    colour = np.ndim(frame) == 3 and np.ndim(plate) == 3
+    if cand.any() and colour:
         # the difference of the local means too (over GROW_MEAN pixels square): an offset
         # (a dark card brighter than its backdrop) keeps it, texture moved about in place (a
         # hub turning, leaves, a plate off by a pixel) and noise average out
-        fm = cv2.blur(display_rgb(frame), (GROW_MEAN, GROW_MEAN))
-        pm = cv2.blur(display_rgb(plate), (GROW_MEAN, GROW_MEAN))
-        cand &= colour_distance(fm, pm) > np.float32(low)
-    if cand.any() and np.ndim(frame) == 3 and np.ndim(plate) == 3:
+        fd = display_rgb(frame) if frame_display is None else frame_display
+        pd = display_rgb(plate) if plate_display is None else plate_display
+        means = np.zeros(cand.shape, bool)
+        for box, sel in _cluster_boxes(cand, GROW_MEAN // 2):
+            fm = cv2.blur(np.asarray(fd[box], np.float32), (GROW_MEAN, GROW_MEAN))
+            pm = cv2.blur(np.asarray(pd[box], np.float32), (GROW_MEAN, GROW_MEAN))
+            ok = colour_distance(fm, pm) > np.float32(low)
+            means[box] |= ok if sel is None else ok & sel
+        cand &= means
+    if cand.any() and colour:
         from .shadow import GROW
         # a change of the lighting (a soft shadow, bounce light) is not grown over, nor the
         # windows straddling its edge, which fail its tests
@@ -423,7 +485,8 @@ def _hysteresis(diff: np.ndarray, threshold: float, noise: Optional[float],
     n, labels = cv2.connectedComponents(grow, connectivity=8, ltype=cv2.CV_32S)
     keep = np.bincount(labels[seed], minlength=n) >= SEED_MIN
     keep[0] = False
-    return keep[labels].astype(np.uint8), keep[labels] & cand
+    kept = keep[labels]
+    return kept.view(np.uint8), kept & cand
 
 
 def _single_label(labels: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
@@ -437,9 +500,23 @@ def _single_label(labels: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 def _grow_rim(m: np.ndarray, low: np.ndarray) -> np.ndarray:
     """uint8 mask grown by RIM_STEPS pixels into ``low`` (bool: pixels that differ a little),
     each region on its own: a pixel next to two regions is left out, so that no two blobs merge
-    through their rims."""
+    through their rims. Worked out in the boxes around the mask's clusters (a pixel's answer
+    depends on the labels within 2 RIM_STEPS px of it, and only pixels within RIM_STEPS px of
+    the mask can join it)."""
     n, labels = cv2.connectedComponents(m, connectivity=8, ltype=cv2.CV_32S)
-    labels = labels.astype(np.float32)  # cv2.dilate/erode of int32 need float here
+    out = (labels > 0).view(np.uint8)
+    for box, sel in _cluster_boxes(m, 3 * RIM_STEPS):
+        grown = _grow_rim_box(labels[box].astype(np.float32), low[box])
+        if sel is None:
+            out[box] = grown
+        else:
+            out[box][sel] = grown[sel]
+    return out
+
+
+def _grow_rim_box(labels: np.ndarray, low: np.ndarray) -> np.ndarray:
+    """:func:`_grow_rim` on a box: labels float32 (h, w) (cv2.dilate/erode of int32 need
+    float here), 0 outside the regions; uint8 (h, w)."""
     for _ in range(RIM_STEPS):
         hi, one = _single_label(labels)
         new = (labels == 0) & low & (hi > 0) & one
@@ -450,7 +527,7 @@ def _grow_rim(m: np.ndarray, low: np.ndarray) -> np.ndarray:
         hi2, one2 = _single_label(grown)
         new &= one2
         labels = np.where(new, hi, labels)
-    return (labels > 0).astype(np.uint8)
+    return (labels > 0).view(np.uint8)
 
 
 def segment_frame(frame: np.ndarray, plate: np.ndarray, threshold: float, min_area: int = 64,
