@@ -35,6 +35,7 @@ from typing import List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from .boxes import cluster_boxes
 from .colour import linear_to_srgb, luma
 from .errors import LocusError
 
@@ -237,46 +238,6 @@ def _fill_holes(m: np.ndarray) -> np.ndarray:
     return out
 
 
-#: at most this many boxes are worked on one by one (:func:`_cluster_boxes`); more, or boxes
-#: that cover more than half of their bounding box, are worked on as that one box
-MAX_BOXES = 64
-
-
-def _cluster_boxes(where: np.ndarray, margin: int
-                   ) -> List[Tuple[Tuple[slice, slice], Optional[np.ndarray]]]:
-    """Boxes to work on instead of the whole frame, for a computation whose answer at a pixel
-    of ``where`` depends only on the pixels within ``margin`` of it: ((row slice, column
-    slice), the cluster's pixels in the box (bool) or None for all of it), one per cluster of
-    ``where`` (pixels within 2 ``margin`` + 1 px of each other, Chebyshev), each box that
-    cluster's bounding box grown by ``margin`` px and cut to the frame (where it meets the
-    frame's edge, a computation that reflects at the edge sees the frame's own border). Two
-    clusters are more than 2 ``margin`` + 1 px apart, so each pixel's neighbourhood lies in its
-    own box and meets no other cluster. Empty when ``where`` has no pixel."""
-    wu = np.ascontiguousarray(where, dtype=np.uint8) if where.dtype != np.uint8 else where
-    x, y, w, h = cv2.boundingRect(wu)
-    if w == 0:
-        return []
-    H, W = wu.shape
-    m = int(margin)
-    # the clusters, found on the bounding box (grown by the margin) only
-    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + w + m, W), min(y + h + m, H)
-    whole = ((slice(y0, y1), slice(x0, x1)), None)
-    k = cv2.getStructuringElement(cv2.MORPH_RECT, (2 * m + 1, 2 * m + 1))
-    grown = cv2.dilate(wu[y0:y1, x0:x1], k)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(grown, connectivity=8,
-                                                           ltype=cv2.CV_32S)
-    if n - 1 > MAX_BOXES or n <= 2:
-        return [whole]
-    area = int(stats[1:, cv2.CC_STAT_WIDTH].astype(np.int64) @ stats[1:, cv2.CC_STAT_HEIGHT])
-    if 2 * area > (x1 - x0) * (y1 - y0):
-        return [whole]
-    out = []
-    for lab in range(1, n):
-        bx, by, bw, bh = (int(v) for v in stats[lab, :4])
-        box = (slice(y0 + by, y0 + by + bh), slice(x0 + bx, x0 + bx + bw))
-        out.append((box, labels[by:by + bh, bx:bx + bw] == lab))
-    return out
-
 
 def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
                 min_area: int = 64, *, frame_display: Optional[np.ndarray] = None,
@@ -409,11 +370,11 @@ def _shading(frame: np.ndarray, plate: np.ndarray, where: np.ndarray) -> np.ndar
     (linear light): the chromaticities agree and the luma textures correlate. A brighter
     window must show texture (a flat patch brighter than a flat backdrop is taken for an
     object: a dark card on a dark backdrop); a darker one may be flat (a shadow on a wall).
-    Worked out in the boxes around the clusters of ``where`` (:func:`_cluster_boxes`)."""
+    Worked out in the boxes around the clusters of ``where`` (:func:`core.boxes.cluster_boxes`)."""
     from .shadow import WINDOW
     out = np.zeros(where.shape, bool)
     frame, plate = np.asarray(frame, np.float32), np.asarray(plate, np.float32)
-    for box, sel in _cluster_boxes(where, WINDOW):
+    for box, sel in cluster_boxes(where, WINDOW):
         ok = _shading_box(frame[box], plate[box])
         ok &= where[box] if sel is None else (where[box] & sel)
         out[box] |= ok
@@ -450,7 +411,7 @@ def _hysteresis(diff: np.ndarray, threshold: float, noise: Optional[float],
     scattered, nor a strip along an outline) and not where the frame is the plate lit
     differently (:func:`_shading`). frame, plate: linear, as :func:`moving_mask` has them;
     frame_display / plate_display: their :func:`display_rgb` when known. The tests of the
-    candidate pixels are worked out in boxes around them (:func:`_cluster_boxes`)."""
+    candidate pixels are worked out in boxes around them (:func:`core.boxes.cluster_boxes`)."""
     seed = diff > np.float32(threshold)
     low = grow_level(threshold, noise)
     if low >= threshold or not seed.any():
@@ -469,7 +430,7 @@ def _hysteresis(diff: np.ndarray, threshold: float, noise: Optional[float],
         fd = display_rgb(frame) if frame_display is None else frame_display
         pd = display_rgb(plate) if plate_display is None else plate_display
         means = np.zeros(cand.shape, bool)
-        for box, sel in _cluster_boxes(cand, GROW_MEAN // 2):
+        for box, sel in cluster_boxes(cand, GROW_MEAN // 2):
             fm = cv2.blur(np.asarray(fd[box], np.float32), (GROW_MEAN, GROW_MEAN))
             pm = cv2.blur(np.asarray(pd[box], np.float32), (GROW_MEAN, GROW_MEAN))
             ok = colour_distance(fm, pm) > np.float32(low)
@@ -505,7 +466,7 @@ def _grow_rim(m: np.ndarray, low: np.ndarray) -> np.ndarray:
     the mask can join it)."""
     n, labels = cv2.connectedComponents(m, connectivity=8, ltype=cv2.CV_32S)
     out = (labels > 0).view(np.uint8)
-    for box, sel in _cluster_boxes(m, 3 * RIM_STEPS):
+    for box, sel in cluster_boxes(m, 3 * RIM_STEPS):
         grown = _grow_rim_box(labels[box].astype(np.float32), low[box])
         if sel is None:
             out[box] = grown

@@ -37,6 +37,7 @@ from typing import Callable, List, Optional, Sequence, Tuple
 import cv2
 import numpy as np
 
+from .boxes import cluster_boxes
 from .cache import FrameMotion
 from .colour import luma
 from .settings import RenderSettings
@@ -111,24 +112,47 @@ def shadow_mask(frame: np.ndarray, plate: np.ndarray, mask: np.ndarray,
     shadow's edge fail the correlation test).
     """
     mask = np.asarray(mask, bool)
-    if not mask.any():
-        return np.zeros_like(mask)
-    # work on the mask's bounding box (plus the window and the morphology's reach)
-    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
-    m = window + 2 * GROW + 4
+    ok = np.zeros(mask.shape, bool)
+    # the window tests in the boxes around the mask's clusters (core.boxes)
+    for box, sel in cluster_boxes(mask, window):
+        t = _window_tests(frame[box], plate[box], window, ncc_min)
+        t &= mask[box] if sel is None else mask[box] & sel
+        ok[box] |= t
+    if not ok.any():
+        return ok
+    # the morphology on the bounding box of what passed, grown by its reach
+    x, y, w, h = cv2.boundingRect(ok.view(np.uint8))
     H, W = mask.shape
-    x0, y0, x1, y1 = max(x - m, 0), max(y - m, 0), min(x + w + m, W), min(y + h + m, H)
-    if (x1 - x0) * (y1 - y0) < H * W:
-        out = np.zeros_like(mask)
-        out[y0:y1, x0:x1] = shadow_mask(frame[y0:y1, x0:x1], plate[y0:y1, x0:x1],
-                                        mask[y0:y1, x0:x1], window, ncc_min, min_area)
-        return out
+    r = GROW + 2
+    box = (slice(max(y - r, 0), min(y + h + r, H)), slice(max(x - r, 0), min(x + w + r, W)))
+    k3 = np.ones((3, 3), np.uint8)
+    ok8 = cv2.morphologyEx(ok[box].view(np.uint8), cv2.MORPH_OPEN, k3)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(ok8, connectivity=8)
+    keep = np.zeros(n, bool)
+    keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= int(min_area)
+    grown = keep[labels]
+    if not grown.any():
+        return np.zeros(mask.shape, bool)
+    # grow back into the mask over the edge band (GROW px), one pixel at a time
+    inside = mask[box]
+    for _ in range(GROW):
+        grown = cv2.dilate(grown.view(np.uint8), k3).view(bool) & inside
+    out = np.zeros(mask.shape, bool)
+    out[box] = grown
+    return out
+
+
+def _window_tests(frame: np.ndarray, plate: np.ndarray, window: int, ncc_min: float
+                  ) -> np.ndarray:
+    """:func:`shadow_mask`'s tests over the ``window`` neighbourhood of every pixel of a box
+    of the frame and plate (linear, (h, w, 3+)): bool (h, w). Windows reflect at the box's
+    edges (a box is cut ``window`` px beyond what is asked of it, or at the frame's edge)."""
     f = np.ascontiguousarray(frame[..., :3], np.float32)
     p = np.ascontiguousarray(plate[..., :3], np.float32)
     fl, pl = luma(f).astype(np.float32), luma(p).astype(np.float32)
     mf, mp = _box(fl, window), _box(pl, window)
     k = mf / np.maximum(mp, _EPS)
-    ok = mask & (k > K_MIN) & (k < K_MAX) & (mp > _EPS)
+    ok = (k > K_MIN) & (k < K_MAX) & (mp > _EPS)
     if not ok.any():                    # nothing darker than the plate: no shadow
         return ok
     # chromaticity of the window means
@@ -138,21 +162,7 @@ def shadow_mask(frame: np.ndarray, plate: np.ndarray, mask: np.ndarray,
     cp = pb / np.maximum(pb.sum(axis=2, keepdims=True), _EPS)
     ok &= np.abs(cf - cp).max(axis=2) <= CHROMA_TOL
     ok &= local_ncc(fl, pl, window) >= ncc_min
-    if not ok.any():
-        return ok
-    k3 = np.ones((3, 3), np.uint8)
-    ok8 = cv2.morphologyEx(ok.astype(np.uint8), cv2.MORPH_OPEN, k3)
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(ok8, connectivity=8)
-    keep = np.zeros(n, bool)
-    keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= int(min_area)
-    ok = keep[labels]
-    if not ok.any():
-        return ok
-    # grow back into the mask over the edge band (GROW px), one pixel at a time
-    grown = ok
-    for _ in range(GROW):
-        grown = cv2.dilate(grown.astype(np.uint8), k3).astype(bool) & mask
-    return grown
+    return ok
 
 
 def attenuation(frame: np.ndarray, plate: np.ndarray) -> np.ndarray:
@@ -262,9 +272,17 @@ def shadow_layers(frame: np.ndarray, plate: np.ndarray, motion: FrameMotion,
 
 
 def darkness(frame: np.ndarray, plate: np.ndarray, shadow: np.ndarray) -> np.ndarray:
-    """(H, W) float32 shadow layer 1 - attenuation on ``shadow``, 0 elsewhere."""
-    return np.where(shadow, np.float32(1.0) - attenuation(frame, plate), np.float32(0.0)
-                    ).astype(np.float32)
+    """(H, W) float32 shadow layer 1 - attenuation on ``shadow``, 0 elsewhere (worked out on
+    the shadow's bounding box)."""
+    shadow = np.asarray(shadow, bool)
+    out = np.zeros(shadow.shape, np.float32)
+    x, y, w, h = cv2.boundingRect(shadow.view(np.uint8))
+    if w == 0:
+        return out
+    box = (slice(y, y + h), slice(x, x + w))
+    out[box] = np.where(shadow[box], np.float32(1.0) - attenuation(frame[box], plate[box]),
+                        np.float32(0.0))
+    return out
 
 
 def _subpixel(r: np.ndarray, x: int, y: int) -> Tuple[float, float]:
@@ -565,19 +583,24 @@ def separate_shadows(frame: np.ndarray, plate: np.ndarray, moving: np.ndarray,
     sh = shadow_mask(frame, plate, moving)
     if not sh.any():
         return moving, sh, np.zeros(moving.shape, np.float32)
-    obj = moving & ~sh
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(obj.astype(np.uint8), connectivity=8)
+    # the rest on the moving mask's bounding box (nothing outside it moves)
+    x, y, w, h = cv2.boundingRect(moving.view(np.uint8))
+    box = (slice(y, y + h), slice(x, x + w))
+    mv = moving[box]
+    obj = mv & ~sh[box]
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(obj.view(np.uint8), connectivity=8)
     small = np.zeros(n, bool)
     small[1:] = stats[1:, cv2.CC_STAT_AREA] < int(min_area)
     if small.any():
         sliver = small[labels]
-        sh = sh | sliver
-        obj = obj & ~sliver
-    n, regions = cv2.connectedComponents(moving.astype(np.uint8), connectivity=8)
+        sh[box] |= sliver
+        obj &= ~sliver
+    n, regions = cv2.connectedComponents(mv.view(np.uint8), connectivity=8)
     with_object = np.zeros(n, bool)
     with_object[np.unique(regions[obj])] = True
     with_object[0] = True
-    tracked = obj | ~with_object[regions]
+    tracked = np.zeros(moving.shape, bool)
+    tracked[box] = obj | ~with_object[regions]
     return tracked, sh, darkness(frame, plate, sh)
 
 
