@@ -14,7 +14,7 @@ import os
 import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, Optional, Sequence, Tuple
+from typing import Callable, Dict, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -72,6 +72,19 @@ class FrameMotion:
     #: tracked on its own) and the objects' motion elsewhere. None: not looked for (a motion
     #: made elsewhere); all False: the analysis found none.
     shadow: Optional[np.ndarray] = None
+    #: a zero-argument callable giving the moving objects (the mask without cast shadows) of
+    #: frames index-1 and index+1, each None where not known, read when asked
+    #: (:meth:`MotionCache.load` sets it from the neighbours' entries of the same shot, see
+    #: :meth:`MotionCache.load_mask`); None: not offered. ``neighbour_masks`` comes first.
+    neighbour_source: Optional[Callable[[], tuple]] = None
+
+    def neighbours(self) -> Optional[tuple]:
+        """(moving mask of index-1, of index+1) as far as known (``neighbour_masks``, else
+        ``neighbour_source``), None if neither side is."""
+        nbm = self.neighbour_masks
+        if nbm is None and self.neighbour_source is not None:
+            nbm = self.neighbour_source()
+        return nbm if nbm is not None and any(m is not None for m in nbm) else None
 
     def resized(self, size: Tuple[int, int]) -> "FrameMotion":
         """This motion at ``size`` = (w, h) pixels: masks and fields by nearest, vectors and
@@ -112,8 +125,15 @@ class FrameMotion:
         if self.shadow is not None:
             shadow = (cv2.resize(np.asarray(self.shadow, np.uint8), (w, h),
                                  interpolation=cv2.INTER_NEAREST) > 0) & mask
+        src = None
+        if self.neighbour_source is not None:
+            def src(inner=self.neighbour_source) -> tuple:
+                return tuple(None if m is None else
+                             cv2.resize(m.astype(np.uint8), (w, h),
+                                        interpolation=cv2.INTER_NEAREST) > 0
+                             for m in inner())
         return FrameMotion(mask, fld(self.forward), fld(self.backward), beyond, nbm,
-                           self.cadence, cam, conf, shadow)
+                           self.cadence, cam, conf, shadow, src)
 
 
 def _atomic_save_npz(path: Path, **arrays) -> None:
@@ -273,9 +293,34 @@ class MotionCache:
         except (OSError, ValueError, KeyError) as exc:
             raise LocusError(f"motion cache entry {path} is damaged ({exc}); delete {self.root} and analyze again") from None
         self.stats["loads"] += 1
+        shot = None if cam is None else int(cam.shot)
         return FrameMotion(flat.reshape(h, w), fields["forward"], fields["backward"],
                            beyond or None, nbm if any(m is not None for m in nbm) else None, cad,
-                           cam, conf, shadow)
+                           cam, conf, shadow,
+                           lambda: (self.load_mask(index - 1, shot, (h, w)),
+                                    self.load_mask(index + 1, shot, (h, w))))
+
+    def load_mask(self, index: int, shot: Optional[int] = None,
+                  shape: Optional[Tuple[int, int]] = None) -> Optional[np.ndarray]:
+        """Only the moving objects of frame ``index``: its moving mask without the cast
+        shadows ((H, W) bool; it reads those and the camera's shot of the entry), None if the frame is not cached, its entry is damaged, it
+        belongs to another shot than ``shot`` (None: a single locked-off shot) or its size is
+        not ``shape``."""
+        if index < 0:
+            return None
+        try:
+            with np.load(self._path(index)) as z:
+                h, w = (int(v) for v in z["shape"])
+                other = int(z["camera_shot"]) if "camera_shot" in z.files else None
+                if other != shot or (shape is not None and (h, w) != tuple(shape)):
+                    return None
+                flat = np.unpackbits(z["mask"], count=h * w).astype(bool)
+                if "shadow" in z.files:
+                    on = np.flatnonzero(flat)
+                    flat[on[np.unpackbits(z["shadow"], count=on.size).astype(bool)]] = False
+                return flat.reshape(h, w)
+        except (OSError, ValueError, KeyError):
+            return None
 
     def load_cadence(self, index: int) -> Optional[FrameCadence]:
         """Only the hold detection's finding of frame ``index`` (None if not cached or found

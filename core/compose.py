@@ -25,6 +25,7 @@ from .camera import camera_blur, object_field
 from .errors import LocusError
 from .frames_io import FrameInfo, FrameSequence, PathLike, open_sequence, read_image
 from .plate import match_exposure, plate_fill
+from .rolling import rolling_parts
 from .settings import RenderSettings
 from .shadow import shadow_layers
 from .smear import Exposure, smear
@@ -194,10 +195,16 @@ def smear_frame(frame: np.ndarray, motion: FrameMotion, plate: Optional[np.ndarr
         pfill = camera_blur(pfill, cam, rnd.shutter_frames, rnd.interp, window)
     exposure = Exposure(rnd.shutter_frames, rnd.interp,
                         float(rnd.comet) if window is None else 0.0, window)
+    # round bodies turning inside their outline: found where the fields are displacements to
+    # the neighbour frames, whose masks the analysis kept (on ones, a locked-off camera)
+    cad = motion.cadence
+    rolling = (rolling_parts(mask, motion.forward, motion.backward, motion.neighbours)
+               if cam is None and (cad is None or cad.on_ones) else [])
     out = smear(premultiply(frame),
                 FrameMotion(mask, motion.forward, motion.backward, motion.beyond), pfill,
                 exposure, fg_mask,
-                overwrite_fill=pfill is not frame)  # a fill built here is ours to reuse
+                overwrite_fill=pfill is not frame,  # a fill built here is ours to reuse
+                rolling=rolling)
     return unpremultiply(np.asarray(out, np.float32))
 
 

@@ -40,13 +40,16 @@ from __future__ import annotations
 import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Dict, Iterator, List, Optional, Tuple
+from typing import TYPE_CHECKING, Dict, Iterator, List, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
 from .cache import FrameMotion
 from .errors import LocusError
+
+if TYPE_CHECKING:
+    from .rolling import RollingPart
 
 #: Target path length (pixels) between two consecutive time samples of one source pixel.
 SAMPLE_SPACING = 1.0
@@ -902,10 +905,39 @@ def _touched_window(occ: np.ndarray):
     return slice(rows[0], rows[-1] + 1), slice(cols[0], cols[-1] + 1)
 
 
+def _smear_rolling(frame: np.ndarray, rolling: Sequence["RollingPart"],
+                   forward: Optional[np.ndarray], backward: Optional[np.ndarray], accumulate,
+                   colour: np.ndarray, occ: np.ndarray) -> None:
+    """Add the deposits of the turning parts to (colour, occ), in place: the shading band
+    (:func:`core.rolling.bands`) smeared along the silhouette's translation gives the
+    exposure and the shading; the texture band, smeared along the pixels' own motion, is
+    scaled to that exposure where it spreads further (a texture that turns away at the
+    limbs is not seen beyond the outline)."""
+    from .rolling import bands
+    shade = np.zeros(frame.shape, np.float32)
+    tex = np.zeros(frame.shape, np.float32)
+    tf = np.zeros(frame.shape[:2] + (2,), np.float32)
+    tb = np.zeros_like(tf)
+    union = np.zeros(frame.shape[:2], bool)
+    for part in rolling:
+        lo, hi = bands(frame, part)
+        shade += lo
+        tex += hi
+        pf, pb = part.fields()
+        tf += pf
+        tb += pb
+        union |= part.mask
+    c_lo, o_lo = accumulate(shade, union, tf, tb)
+    c_hi, o_hi = accumulate(tex, union, forward, backward)
+    k = np.where(o_hi > o_lo, o_lo / np.maximum(o_hi, np.float32(1e-6)), np.float32(1.0))
+    colour += c_lo + c_hi * k[..., None].astype(np.float32)
+    occ += o_lo
+
+
 def smear(frame: np.ndarray, motion: FrameMotion, fill: np.ndarray, exposure: Exposure,
           fg_mask: Optional[np.ndarray] = None, *, overwrite_fill: bool = False,
           edge_continuation: bool = True, sampling: Sampling = DEFAULT_SAMPLING,
-          solid: bool = True) -> np.ndarray:
+          solid: bool = True, rolling: Sequence["RollingPart"] = ()) -> np.ndarray:
     """Render the motion-blurred frame, all in linear light.
 
     frame: (H, W, C) float32 linear, C = 3 or 4 (RGBA premultiplied).
@@ -927,6 +959,9 @@ def smear(frame: np.ndarray, motion: FrameMotion, fill: np.ndarray, exposure: Ex
     sampling: how the loci are sampled (:class:`Sampling`).
     solid: inside the mask, exposure the deposits leave short while the object still covers
         the pixel takes the object's colour, not the fill (:func:`solid_interior`).
+    rolling: round parts of the mask whose texture turns inside their outline
+        (:func:`core.rolling.rolling_parts`): their shading and their exposure move with the
+        silhouette, their texture with the pixels' motion (:func:`_smear_rolling`).
     Returns (H, W, C) float32 linear.
     """
     mask, forward, backward, beyond = motion.mask, motion.forward, motion.backward, motion.beyond
@@ -936,25 +971,37 @@ def smear(frame: np.ndarray, motion: FrameMotion, fill: np.ndarray, exposure: Ex
     fill = np.asarray(fill)
     if fill.shape != frame.shape:
         raise LocusError(f"smear: fill has shape {fill.shape}, expected {frame.shape}")
-    if window is None:
-        colour, occ = smear_accumulate(frame, mask, forward, backward, shutter_frames, interp,
-                                       comet, fg_mask, beyond,
-                                       edge_continuation=edge_continuation, sampling=sampling)
-        u0, u1 = -0.5 * float(shutter_frames), 0.5 * float(shutter_frames)
-    elif float(comet) != 0.0:
+    if window is not None and float(comet) != 0.0:
         raise LocusError("smear: comet weighting is not offered for a shifted exposure window")
+
+    def accumulate(img, m, f, b):
+        if window is None:
+            return smear_accumulate(img, m, f, b, shutter_frames, interp, comet, fg_mask,
+                                    beyond, edge_continuation=edge_continuation,
+                                    sampling=sampling)
+        return smear_window_accumulate(img, m, f, b, window[0], window[1], interp, fg_mask,
+                                       beyond, edge_continuation=edge_continuation,
+                                       sampling=sampling)
+    rest = mask
+    if rolling:
+        turning = np.zeros(np.shape(mask), bool)
+        for part in rolling:
+            turning |= part.mask
+        turning &= np.asarray(mask, bool)
+        rest = np.asarray(mask, bool) & ~turning
+    colour, occ = accumulate(frame, rest, forward, backward)
+    if window is None:
+        u0, u1 = -0.5 * float(shutter_frames), 0.5 * float(shutter_frames)
     else:
-        colour, occ = smear_window_accumulate(frame, mask, forward, backward, window[0],
-                                              window[1], interp, fg_mask, beyond,
-                                              edge_continuation=edge_continuation,
-                                              sampling=sampling)
         u0, u1 = float(window[0]), float(window[1])
     if solid and (forward is not None or backward is not None):
-        src = np.asarray(mask, bool)
+        src = np.asarray(rest, bool)
         if fg_mask is not None:
             src = src & ~np.asarray(fg_mask, bool)
         solid_interior(colour, occ, frame, src, forward, backward, u0, u1, interp,
                        float(comet) if window is None else 0.0, beyond, edge_continuation)
+    if rolling:
+        _smear_rolling(frame, rolling, forward, backward, accumulate, colour, occ)
     own = overwrite_fill and fill.dtype == np.float32 and fill.flags.writeable
     out = compose(colour, occ, fill, fill if own else None)
     if fg_mask is not None:

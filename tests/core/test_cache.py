@@ -86,3 +86,24 @@ def test_plate_round_trip(tmp_path):
     p = np.random.default_rng(0).random((8, 9, 4)).astype(np.float32)
     c.save_plate(p)
     assert np.array_equal(MotionCache(tmp_path, "k").load_plate(), p)
+
+
+def test_neighbours_are_the_adjacent_entries_objects_of_the_same_shot(tmp_path):
+    from dataclasses import replace
+    from core.camera import FrameCamera
+    c = MotionCache(tmp_path, "k")
+    m = _motion()
+    shadow = np.zeros_like(m.mask)
+    shadow[10:20, 20:25] = True          # the last 5 columns of the mask are a cast shadow
+    c.save(0, replace(m, shadow=shadow))
+    c.save(1, m)
+    nb = c.load(1).neighbours()
+    assert nb[1] is None                 # frame 2 is not cached
+    assert np.array_equal(nb[0], m.mask & ~shadow)
+    assert c.load(0).neighbours()[1] is not None and c.load(0).neighbours()[0] is None
+    # entries of another shot are not neighbours; the resized motion resizes them
+    eye = np.eye(3)
+    c.save(2, replace(m, camera=FrameCamera(1, eye, eye, eye)))
+    assert c.load(1).neighbours()[1] is None
+    small = c.load(1).resized((25, 20)).neighbours()
+    assert small[0].shape == (20, 25)
