@@ -157,7 +157,7 @@ class ShotPlates:
                     noise = shot_noise(self.seq, frames=list(s.frames()))
                     self.cache.save_noise(noise, k)
                 plate = clean_plate(self.seq, frames=list(s.frames()), progress=self.progress,
-                                    keep_alpha=True, tol=plate_tolerance(noise))
+                                    keep_alpha=True, tol=plate_tolerance(noise), noise=noise)
             else:
                 plate = canvas_plate(self.seq, s, progress=self.progress)
             plate = _channels(plate, channels)

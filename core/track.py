@@ -171,6 +171,11 @@ class Prior:
         return PRIOR_WEIGHT * min(1.0, dev / self.tolerance(radius))
 #: how many candidate renditions get the local angle search
 _TOP_K = 2
+#: a blob whose support's elongation (:class:`_Template`) is below this has no orientation its
+#: second moments tell (a disc, a square, three identical blades on a hub): its renditions are
+#: turned by each of _ROUND_TURNS (radians; the angle search covers the gaps between them)
+_ROUND = 0.1
+_ROUND_TURNS = tuple(math.radians(a) for a in range(-165, 181, 15))
 #: a coarse score this high (of a textured blob: texture correlates only when aligned) is taken
 #: as found: the remaining renditions and blobs of b are not tried and only that candidate is
 #: refined (the angle search still finds small turns). True matches score ~0.94 at 1/8 scale on
@@ -317,6 +322,12 @@ class _Template:
             sup[dst] = inside
             tpl[dst] = np.where(inside, image_a[y0:y1, x0:x1], 0.0)
         self.edge = not bool(known.all())
+        mom = cv2.moments(sup, binaryImage=True)
+        spread = mom["mu20"] + mom["mu02"]
+        #: the support's elongation: 0 for a shape whose second moments give no orientation
+        #: (a disc, a square, three blades on a hub), 1 for a line
+        self.elongation = (math.hypot(mom["mu20"] - mom["mu02"], 2.0 * mom["mu11"]) / spread
+                           if spread > 0 else 0.0)
         self._levels = {1: (tpl, known, sup)}
         self._rot: dict = {}
 
@@ -805,7 +816,11 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
                             labels_a.shape):
             d = _wrap(bb.theta - blob.theta)
             angles = [0.0]
-            for a in (d, _wrap(d + math.pi)):
+            turns = [d, _wrap(d + math.pi)]
+            if tp.elongation < _ROUND:
+                # no orientation to go by: every turn, smallest first
+                turns = sorted(turns + [_wrap(a) for a in _ROUND_TURNS], key=abs)
+            for a in turns:
                 if all(abs(_wrap(a - c)) > math.radians(0.5) for c in angles):
                     angles.append(a)
             region = windows[bb.label]

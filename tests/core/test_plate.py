@@ -5,7 +5,7 @@ import pytest
 
 from core.errors import LocusError
 from core.frames_io import open_sequence, read_image
-from core.plate import clean_plate, load_plate, plate_frames
+from core.plate import STILL_HALO, clean_plate, load_plate, plate_frames
 from synth import quantize, texture, translating_square, write_frames
 
 
@@ -42,13 +42,26 @@ def test_reads_a_bounded_subsample(tmp_path):
 
 
 def test_memory_budget_bands_give_the_same_plate(tmp_path):
-    seq = _long(tmp_path, 21)
-    full = clean_plate(seq, tol=0.03)
-    seq.reads = 0
+    # a textured card sliding down over a textured backdrop: the still test reaches across
+    # the bands' edges (STILL_HALO rows read on each side)
+    bg = texture(40, 16, 0)
+    card = texture(40, 16, 1, 0.6, 1.0)
+    frames = []
+    for i in range(21):
+        f = bg.copy()
+        f[2 * i // 3:2 * i // 3 + 12] = card[:12]
+        frames.append(f)
+    write_frames(tmp_path / "tall", frames)
+    tall = open_sequence(tmp_path / "tall")
+    full = clean_plate(tall, tol=0.03)
+    assert np.array_equal(full[30:], quantize(bg)[30:])     # rows the card never reaches
+    tall.reads = 0
     row_bytes = 16 * 3
-    banded = clean_plate(seq, memory_budget=21 * row_bytes * 4, tol=0.03)  # 4 rows per band, all 21 frames
+    # 4 rows per band and the STILL_HALO rows either side, all 21 frames: 10 bands
+    banded = clean_plate(tall, memory_budget=21 * row_bytes * (4 + 2 * STILL_HALO), tol=0.03)
     assert np.array_equal(full, banded)
-    assert seq.reads == 21 * 3
+    assert tall.reads == 21 * 10
+    seq = _long(tmp_path, 21)
     # a budget too small for the full subsample drops frames rather than re-reading for ever
     seq.reads = 0
     clean_plate(seq, memory_budget=16 * 12 * 3 * 16, tol=0.03)

@@ -72,3 +72,53 @@ def test_noisy_overlapping_paths_give_the_backdrop_within_the_noise(tmp_path):
     err = np.abs(linear_to_srgb(plate) - linear_to_srgb(bg))
     assert err[25:65, 30:95].max() < 0.05         # no ghost (a card is 0.5+ away)
     assert np.median(err) < 0.01
+
+
+def _sliding_cards(n: int = 11, speed: int = 6):
+    """Two textured cards (rows 25-65, 40 px wide) on the same row sliding past each other
+    ``speed`` px a frame, the left one in front, over a dark textured backdrop: the middle of
+    the row is covered in most frames, by each card in turn, and each card's colours there
+    come back in several frames. Returns (frames, backdrop, bool (n, H, W) cover)."""
+    bg = texture(H, W, 5, 0.02, 0.10)
+    left = texture(40, 40, 8, 0.3, 0.9)
+    right = texture(40, 40, 9, 0.25, 0.8)
+    frames, cover = [], np.zeros((n, H, W), bool)
+    for t in range(n):
+        f = bg.copy()
+        xr = 80 - speed * t
+        xl = 0 + speed * t
+        for x0, tex in ((xr, right), (xl, left)):
+            a, b = max(0, x0), min(W, x0 + 40)
+            if b > a:
+                f[25:65, a:b] = tex[:, a - x0:b - x0]
+                cover[t, 25:65, a:b] = True
+        frames.append(f)
+    return frames, bg, cover
+
+
+def test_plate_is_clean_where_moving_cards_cover_the_backdrop_most_of_the_time(tmp_path):
+    """Where the backdrop is seen in two frames in a row it is the plate exactly, although
+    the cards cover it in most frames (the median is a card's colour there); where it is never
+    seen so, the plate is filled in from the backdrop around, not a card, and the warning
+    names that share."""
+    frames, bg, cover = _sliding_cards()
+    n = len(frames)
+    write_frames(tmp_path / "f", frames)
+    stats = {}
+    with pytest.warns(LocusWarning, match=r"\((\d+\.\d) % of the frame\) it is filled in") as rec:
+        plate = clean_plate(open_sequence(tmp_path / "f"), tol=0.03, stats=stats)
+    q = quantize(bg)
+    # the backdrop seen in two frames in a row, its 5x5 window too (the still test's)
+    import cv2
+    near = np.stack([cv2.dilate(c.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+                     for c in cover])
+    seen = ((~near[:-1]) & (~near[1:])).any(axis=0)
+    most = cover.sum(axis=0) > n // 2
+    assert (seen & most).sum() > 400            # where a median shows a card
+    assert np.array_equal(plate[seen], q[seen])
+    # never seen twice in a row: filled in from the backdrop around, far from the cards
+    never = ~(((~cover[:-1]) & (~cover[1:])).any(axis=0))
+    assert never.sum() > 200
+    assert np.abs(plate[never] - q[never]).max() < 0.1
+    assert stats["filled"] >= float(never.mean())
+    assert f"{100.0 * stats['filled']:.1f} %" in str(rec[0].message)

@@ -300,3 +300,18 @@ def test_reach_bounds_the_search():
     near = track_blobs(ga, la, ba, gb, mb, bb, reach={ba[0].label: 60.0})[0]
     assert not near.matched
     assert abs(near.translation[0]) <= 60 + 8 and abs(near.translation[1]) <= 60 + 8
+
+
+def test_a_round_blob_is_tried_at_every_turn():
+    """Three blades on a textured hub turning with them, all one blob: its second moments give
+    no orientation (the blob's own and the next frame's are noise), so the renditions are
+    turned every way; the tracker finds the true turn (-40 degrees a frame) both ways."""
+    shot = sm.rotor(n=5, turning_hub=True)
+    for i, j in [(1, 0), (1, 2), (2, 1), (2, 3), (3, 2), (3, 4), (4, 3)]:
+        labels, blobs, motions = _track(shot, i, j)
+        hub = labels[120, 160]
+        assert hub > 0
+        m = next(m for m in motions if m.label == hub)
+        assert m.matched and m.score > 0.9, (i, j, m.score)
+        err = (m.angle - math.radians(-40.0 * (j - i)) + math.pi) % (2 * math.pi) - math.pi
+        assert abs(math.degrees(err)) < 2.0, (i, j, math.degrees(m.angle))
