@@ -38,6 +38,10 @@ MIN_SILHOUETTE_NCC = 0.8
 #: TURN_SHARE of the silhouette's move (a slide's differs by its estimate's noise only)
 MIN_TURN = 2.0
 TURN_SHARE = 0.25
+#: parts whose box is longer than ROUND_ASPECT times its width, or which fill outside
+#: ROUND_FILL of it (a disc: pi/4), are not round
+ROUND_ASPECT = 1.3
+ROUND_FILL = (0.5, 0.95)
 #: the shading band: a gaussian of SHADING_SIGMA times the radius over the part (a lit
 #: sphere's shading changes over its radius; a texture that shows it turns is finer)
 SHADING_SIGMA = 1.0 / 6.0
@@ -87,6 +91,12 @@ def rolling_parts(mask: np.ndarray, forward: Optional[np.ndarray],
     out: List[RollingPart] = []
     nbm: Optional[list] = None
     for j in range(1, n):
+        bw, bh, area = int(stats[j, 2]), int(stats[j, 3]), int(stats[j, 4])
+        # a disc fills pi/4 of its square box: far from that the part is not round (a cheap
+        # test before round_silhouette's)
+        if max(bw, bh) > ROUND_ASPECT * min(bw, bh) or not (
+                ROUND_FILL[0] * bw * bh <= area <= ROUND_FILL[1] * bw * bh):
+            continue
         blob = Blob(j, int(stats[j, 4]), (float(cents[j][0]), float(cents[j][1])), 0.0,
                     tuple(int(v) for v in stats[j, :4]))
         disc = round_silhouette(labels, blob)
@@ -112,7 +122,7 @@ def rolling_parts(mask: np.ndarray, forward: Optional[np.ndarray],
                 sides = {}
                 break
             t = np.asarray(s.translation, np.float64)
-            mean = np.nan_to_num(np.asarray(field, np.float64)[win][face]).mean(axis=0)
+            mean = np.nan_to_num(np.asarray(field)[win][face].astype(np.float64)).mean(axis=0)
             if float(np.hypot(*(mean - t))) < max(MIN_TURN, TURN_SHARE * float(np.hypot(*t))):
                 sides = {}
                 break
