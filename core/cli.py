@@ -605,10 +605,18 @@ def _return_large_arrays() -> bool:
     """Have glibc's malloc map every allocation of MMAP_THRESHOLD bytes or more on its own, so
     that a freed frame-sized array goes back to the system at once instead of staying in the
     heap (at 3840x2160 a frame's float planes are 8-100 MB, and a heap that keeps them raised
-    the peak resident memory by ~400 MB on 6 frames). Only for the command line's own process;
-    True when set (Linux, glibc), False elsewhere."""
+    the peak resident memory by ~400 MB on 6 frames). Each such array is then faulted in page
+    by page when it is first written: numpy's advice to back large arrays with transparent huge
+    pages (madvise) is switched off, which roughly halves that system time (1920x1080, 8
+    frames: 14 -> 9.6 s of 36 s CPU) at the same peak. Only for the command line's own
+    process; True when the malloc setting is made (Linux, glibc), False elsewhere."""
     if not sys.platform.startswith("linux"):
         return False
+    try:
+        import numpy as np
+        np.core.multiarray._set_madvise_hugepage(False)
+    except AttributeError:  # pragma: no cover - a numpy without the switch
+        pass
     try:
         import ctypes
         libc = ctypes.CDLL("libc.so.6")
