@@ -850,6 +850,7 @@ def write_report(results: Dict, path: Path, command: str, before: Optional[Dict]
                "end to end ≤ 1.5× DIS+gather": _f(re_.get("end_to_end_over_dis_gather")) + "×",
                "render ≤ 0.5 s/frame": _f(re_.get("render_s_per_frame"), 2) + " s/frame",
                "estimation ≤ 1.5 s/frame": _f(re_.get("estimate_s_per_frame"), 2) + " s/frame",
+               "preview re-render at 960×540 ≤ 0.1 s": _f(re_.get("preview_s_per_frame"), 3) + " s",
                "4K peak RSS ≤ 4 GB": ", ".join(f"{r['peak_rss_mb']:.0f} MB ({r['frames']} frames)"
                                                for r in re_.get("k4", [])) or "–"}
         held = 0
@@ -887,6 +888,11 @@ def _real_speed_section(re_: Dict, measured: Optional[str]) -> List[str]:
                  f"{_f(re_['estimate_s_per_frame'], 3)} | {_f(re_['estimate_over_dis'])} | ≤ 1.5 s |")
         L.append(f"| Locus render, one frame from the cache (`render_frame`: read + smear) | "
                  f"{_f(re_['render_s_per_frame'], 3)} | {_f(re_['render_over_dis'])} | ≤ 0.5 s |")
+        if "preview_s_per_frame" in re_:
+            L.append(f"| Locus preview re-render at 960×540 (`PreviewRenderer`, a shutter slider "
+                     f"move on a frame shown: the smear only; CPU "
+                     f"{_f(re_.get('preview_cpu_s_per_frame'), 3)} s) | {_f(re_['preview_s_per_frame'], 3)} | "
+                     f"{_f(re_['preview_s_per_frame'] / dis)} | ≤ 0.1 s |")
         L.append(f"| Locus render job (`render`: read + smear + write) | "
                  f"{_f(re_['render_job_s_per_frame'], 3)} | {_f(re_['render_job_over_dis'])} | – |")
         L.append(f"\n`locus blur` peak RSS at 1080p: {re_['blur_run']['peak_rss_mb']:.0f} MB.")

@@ -14,6 +14,9 @@ The clip (default ``walkers``: pedestrians on a plaza, fixed camera, many blobs)
   ``analyze`` does: camera pass, plate, noise, tracking, flow, confidence) and the render job
   (read + smear + write) per frame, and its peak RSS;
 * render from the cache: ``render_frame`` of the interior frames (read + smear), in this process;
+* preview re-render: :class:`core.preview.PreviewRenderer` at 960x540 (scale 0.5) of the interior
+  frames, each prepared once (read and shrunk), then re-rendered with a new shutter (a slider
+  move: only the smear from the inputs in memory), seconds per re-render;
 * 4K: ``python -m core blur`` on ``lengths`` frames of the clip at 3840x2160 (played forwards
   and backwards to reach the length), peak RSS and seconds per frame of each: memory flat with
   length is what "any length" needs.
@@ -45,7 +48,7 @@ CLIP = "walkers"
 SHUTTER_FRAMES = 0.5        # 1/48 s at 24 fps
 #: the targets of issue 16 (seconds per frame at 1920x1080 on real content, MB at 4K)
 TARGETS = {"end_to_end_s": 1.5, "end_to_end_over_dis_gather": 1.5, "render_s": 0.5,
-           "estimate_s": 1.5, "k4_peak_rss_mb": 4096.0}
+           "estimate_s": 1.5, "k4_peak_rss_mb": 4096.0, "preview_s": 0.1}
 
 
 def write_clip(src: Path, out: Path, n: int, size: Tuple[int, int]) -> List[Path]:
@@ -107,6 +110,22 @@ def time_dis_gather(paths: Sequence[Path], out: Path) -> Dict[str, float]:
         enc = np.clip(np.rint(linear_to_srgb(np.clip(res, 0.0, 1.0)) * 255.0), 0, 255)
         cv2.imwrite(str(out / paths[i].name), enc.astype(np.uint8)[..., ::-1])
     return {"dis_s_per_frame": dis, "dis_gather_s_per_frame": (time.perf_counter() - t) / n}
+
+
+def time_preview(seq, cache, frames: Sequence[int], scale: float = 0.5) -> Tuple[float, float]:
+    """(wall, CPU) seconds per slider move of the scrub preview
+    (:class:`core.preview.PreviewRenderer` at ``scale``): each of ``frames`` is shown once (its
+    inputs read and shrunk), then re-rendered with another shutter (1/72, 1/36, 1/24 s in turn),
+    which only re-runs the smear. CPU: this process's user + system time (all its threads)."""
+    from core.preview import PreviewRenderer
+    from core.settings import RenderSettings
+    prev = PreviewRenderer(seq, cache, capacity=max(8, len(frames)), prefetch=False)
+    for i in frames:
+        prev.render(i, RenderSettings(shutter=1.0 / 48.0, fps=24.0), scale)
+    t, c = time.perf_counter(), time.process_time()
+    for k, i in enumerate(frames):
+        prev.render(i, RenderSettings(shutter=(1.0 + k % 3) / 72.0, fps=24.0), scale)
+    return ((time.perf_counter() - t) / len(frames), (time.process_time() - c) / len(frames))
 
 
 def timed_blur_main(folder: str, out: str, cache: str, report: str) -> None:
@@ -184,6 +203,8 @@ def measure(clip: str = CLIP, n_frames: int = 10, k4: Sequence[int] = (12, 36),
             for i in mid:
                 render_frame(seq, cache, i, rnd)
             res["render_s_per_frame"] = (time.perf_counter() - t) / len(mid)
+            res["preview_s_per_frame"], res["preview_cpu_s_per_frame"] = time_preview(seq, cache,
+                                                                                      mid)
             for k in ("end_to_end", "estimate", "render", "render_job"):
                 res[f"{k}_over_dis"] = res[f"{k}_s_per_frame"] / res["dis_s_per_frame"]
             res["end_to_end_over_dis_gather"] = (res["end_to_end_s_per_frame"]
@@ -191,7 +212,9 @@ def measure(clip: str = CLIP, n_frames: int = 10, k4: Sequence[int] = (12, 36),
             log(f"speed (real): locus blur {res['end_to_end_s_per_frame']:.2f} s/frame "
                 f"({res['end_to_end_over_dis_gather']:.2f}x DIS + gather): estimation "
                 f"{res['estimate_s_per_frame']:.2f}, render job {res['render_job_s_per_frame']:.2f},"
-                f" render_frame {res['render_s_per_frame']:.2f} s/frame; peak RSS "
+                f" render_frame {res['render_s_per_frame']:.2f} s/frame, preview re-render "
+                f"(960x540) {res['preview_s_per_frame']:.3f} s (CPU "
+                f"{res['preview_cpu_s_per_frame']:.3f} s); peak RSS "
                 f"{r['peak_rss_mb']:.0f} MB", flush=True)
         shutil.rmtree(fdir.parent / "hd_out", ignore_errors=True)
         res["k4"] = []
@@ -232,6 +255,8 @@ def verdicts(res: Dict) -> Dict[str, Optional[bool]]:
                                             t["end_to_end_over_dis_gather"]),
         "render ≤ 0.5 s/frame": le("render_s_per_frame", t["render_s"]),
         "estimation ≤ 1.5 s/frame": le("estimate_s_per_frame", t["estimate_s"]),
+        "preview re-render at 960×540 ≤ 0.1 s": le("preview_s_per_frame",
+                                                   t.get("preview_s", TARGETS["preview_s"])),
         "4K peak RSS ≤ 4 GB": (None if not k4 else
                                all(r["peak_rss_mb"] <= t["k4_peak_rss_mb"] for r in k4)),
     }
