@@ -166,7 +166,7 @@ class HoldFinder:
         self.gray = gray
         self.min_area = int(min_area)
         self.camera = camera
-        self._changed: Dict[int, np.ndarray] = {}
+        self._changed: Dict[int, tuple] = {}   # packed maps, counts, shapes
         self._smoothed: Dict[int, np.ndarray] = {}   # the last frames' smoothed grays
         self._cam: Dict[Tuple[int, int], Optional[np.ndarray]] = {}
 
@@ -191,13 +191,21 @@ class HoldFinder:
         return corner_shift(g, w, h) >= CAMERA_STILL
 
     def changed(self, j: int) -> np.ndarray:
-        """Changed pixels between frames j-1 and j (1 <= j < n)."""
+        """Changed pixels between frames j-1 and j (1 <= j < n), (H, W) bool."""
+        bits, _, shape = self._change(j)
+        return np.unpackbits(bits, axis=1, count=shape[1]).astype(bool)
+
+    def _change(self, j: int) -> Tuple[np.ndarray, int, Tuple[int, int]]:
+        """Frame j's change map packed 8 pixels a byte along its rows (np.packbits, axis 1),
+        its count of changed pixels and its (H, W): a shot's maps are kept (memoised) at an
+        eighth of the size of a bool map (a 3840x2160 map 1 MB)."""
         if j not in self._changed:
             if len(self._changed) > 4 * MAX_HOLD + 8:  # keep the memo small: far frames go
                 for k in sorted(self._changed, key=lambda k: abs(k - j))[2 * MAX_HOLD + 4:]:
                     del self._changed[k]
-            self._changed[j] = changed_map(self._smooth(j - 1), self._smooth(j),
-                                           self.relative(j, j - 1), smooth=False)
+            ch = changed_map(self._smooth(j - 1), self._smooth(j), self.relative(j, j - 1),
+                             smooth=False)
+            self._changed[j] = (np.packbits(ch, axis=1), int(np.count_nonzero(ch)), ch.shape)
         return self._changed[j]
 
     def _smooth(self, j: int) -> np.ndarray:
@@ -217,14 +225,20 @@ class HoldFinder:
             return False
         if region is None and self.camera_moves(j):
             return False
-        ch = self.changed(j)
+        bits, count, shape = self._change(j)
         if region is None:
-            return int(np.count_nonzero(ch)) < self.min_area
+            return count < self.min_area
         g = self.relative(origin, j) if origin is not None else None
         if g is not None:
-            region = shift_region(region, g, ch.shape)
-        box, sel = region
-        return int(np.count_nonzero(ch[box][sel])) < OBJECT_CHANGED
+            region = shift_region(region, g, shape)
+        (ys, xs), sel = region
+        if ys.stop <= ys.start or xs.stop <= xs.start:
+            return True
+        # the box's columns unpacked from the bytes that hold them
+        b0 = xs.start // 8
+        part = np.unpackbits(bits[ys, b0:(xs.stop + 7) // 8], axis=1)
+        part = part[:, xs.start - 8 * b0:xs.stop - 8 * b0].astype(bool)
+        return int(np.count_nonzero(part[sel])) < OBJECT_CHANGED
 
     def run(self, j: int, region: Optional[Region] = None) -> Tuple[int, int]:
         """(start, end) inclusive of the run through frame j (whole frame or ``region``, in

@@ -196,3 +196,31 @@ def test_cli_sample_doubled_on_twos(tmp_path):
         assert moved.sum() > 500, i                      # blurred (no flicker to sharp)
         if i % 2:
             assert np.array_equal(out.read(i), out.read(i - 1)), i
+
+
+def test_hold_tests_on_kept_change_maps_match_the_full_maps():
+    # the finder keeps each change map packed (an eighth of a bool map); a region's hold test
+    # on it counts the same changed pixels as on the full map, at any box position
+    rng = np.random.default_rng(0)
+    h, w = 77, 203
+    g0 = (rng.random((h, w)) * 0.01 + 0.5).astype(np.float32)
+    g1 = g0.copy()
+    for _ in range(25):
+        y, x = rng.integers(0, h - 6), rng.integers(0, w - 6)
+        g1[y:y + rng.integers(2, 8), x:x + rng.integers(2, 8)] += 0.3
+    grays = [g0, g1]
+    finder = HoldFinder(2, lambda j: grays[j], 5)
+    full = changed_map(g0, g1)
+    assert full.sum() > 500 and (finder.changed(1) == full).all()
+    held = 0
+    for _ in range(600):
+        y0, x0 = rng.integers(0, h), rng.integers(0, w)
+        y1, x1 = rng.integers(y0, h + 1), rng.integers(x0, w + 1)
+        sel = rng.random((y1 - y0, x1 - x0)) < 0.8
+        box = (slice(y0, y1), slice(x0, x1))
+        expected = int(np.count_nonzero(full[box][sel])) < 12
+        held += expected
+        assert finder.held(1, (box, sel)) == expected
+    assert 0 < held < 600
+    kept = sum(v[0].nbytes for v in finder._changed.values())
+    assert kept <= h * ((w + 7) // 8)
