@@ -478,6 +478,7 @@ def _run(args, progress: Progress, bar: "ProgressBar") -> int:
             from .movie import require_av
             require_av()
     seq = open_sequence(args.input, args.colourspace)
+    _the_heap().frames_of(seq.info.width, seq.info.height)
     bar.shot_frames = len(seq)
     if movie_out:
         from .movie import check_frame_size
@@ -597,33 +598,70 @@ def _quiet_opencv() -> None:
         pass
 
 
-#: arrays of at least this many bytes are mapped from the system and given back when freed
+#: at frames of at least this many pixels (3840x2160 is 8.3 million) arrays of MMAP_THRESHOLD
+#: bytes or more are mapped from the system one by one and given back when freed
+MMAP_MIN_PIXELS = 4_000_000
 MMAP_THRESHOLD = 1 << 20
 
 
-def _return_large_arrays() -> bool:
-    """Have glibc's malloc map every allocation of MMAP_THRESHOLD bytes or more on its own, so
-    that a freed frame-sized array goes back to the system at once instead of staying in the
-    heap (at 3840x2160 a frame's float planes are 8-100 MB, and a heap that keeps them raised
-    the peak resident memory by ~400 MB on 6 frames). Each such array is then faulted in page
-    by page when it is first written: numpy's advice to back large arrays with transparent huge
-    pages (madvise) is switched off, which roughly halves that system time (1920x1080, 8
-    frames: 14 -> 9.6 s of 36 s CPU) at the same peak. Only for the command line's own
-    process; True when the malloc setting is made (Linux, glibc), False elsewhere."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        import numpy as np
-        np.core.multiarray._set_madvise_hugepage(False)
-    except AttributeError:  # pragma: no cover - a numpy without the switch
-        pass
-    try:
-        import ctypes
-        libc = ctypes.CDLL("libc.so.6")
-        M_MMAP_THRESHOLD = -3
-        return bool(libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD))
-    except (OSError, AttributeError):  # pragma: no cover - not glibc
-        return False
+class _Heap:
+    """The command line's own process memory (Linux, glibc; elsewhere nothing is done).
+
+    numpy's advice to back large arrays with transparent huge pages is switched off: each
+    fresh array is faulted in when first written, and on this (virtual) machine the huge-page
+    faults doubled that system time. After each analysed or rendered frame the memory freed in
+    the heap goes back to the system (``malloc_trim``). At frames of MMAP_MIN_PIXELS or more
+    glibc also maps every allocation of MMAP_THRESHOLD bytes or more on its own, so a freed
+    frame-sized array goes back at once: the peak is lower (3840x2160, 6 frames: 4017 MB with
+    the trim alone, 3728 MB with both) for the page faults of every new array (there 75 s of
+    system time on 6 frames, so smaller frames do without it: 1920x1080, 8 frames, peak 943
+    instead of 840 MB, 2.0 instead of 9.6 s of system time)."""
+
+    def __init__(self) -> None:
+        self.libc = None
+        self.mapped = False
+        self._last: Optional[Tuple[str, int]] = None
+        if not sys.platform.startswith("linux"):
+            return
+        try:
+            import numpy as np
+            np.core.multiarray._set_madvise_hugepage(False)
+        except AttributeError:  # pragma: no cover - a numpy without the switch
+            pass
+        try:
+            import ctypes
+            libc = ctypes.CDLL("libc.so.6")
+            libc.malloc_trim, libc.mallopt   # glibc's
+            self.libc = libc
+        except (OSError, AttributeError):  # pragma: no cover - not glibc
+            self.libc = None
+
+    def frames_of(self, width: int, height: int) -> bool:
+        """Set up for frames of width x height pixels; True when large arrays are mapped on
+        their own (see the class docstring)."""
+        if self.libc is not None and not self.mapped and width * height >= MMAP_MIN_PIXELS:
+            M_MMAP_THRESHOLD = -3
+            self.mapped = bool(self.libc.mallopt(M_MMAP_THRESHOLD, MMAP_THRESHOLD))
+        return self.mapped
+
+    def progress(self, stage: str, done: int) -> None:
+        """A progress report: the heap's free memory goes back after each frame analysed or
+        rendered."""
+        if self.libc is None or stage not in ("analyze", "render") or done <= 0:
+            return
+        if self._last != (stage, done):
+            self._last = (stage, done)
+            self.libc.malloc_trim(0)
+
+
+_heap: Optional[_Heap] = None
+
+
+def _the_heap() -> _Heap:
+    global _heap
+    if _heap is None:
+        _heap = _Heap()
+    return _heap
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
@@ -631,9 +669,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     args = build_parser().parse_args(argv)
     _pending.clear()
     _quiet_opencv()
-    _return_large_arrays()
+    heap = _the_heap()
     bar = ProgressBar(sys.stderr, quiet=args.quiet)
-    progress = Progress(bar)
+
+    def report(stage: str, done: int, total: int) -> None:
+        bar(stage, done, total)
+        heap.progress(stage, done)
+    progress = Progress(report)
     previous = None
 
     def on_sigint(signum, frame):  # first Ctrl-C: stop after the current frame; second: now
