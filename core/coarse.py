@@ -21,7 +21,10 @@ is in b.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Optional, Tuple
 
@@ -45,13 +48,21 @@ MAX_SIDE = 64
 NEAR_PENALTY = 0.05
 
 
-@dataclass
+@dataclass(frozen=True)
 class SilhouetteShift:
     """translation: (dx, dy) pixels from the blob in a to its best placement in b;
     score: the silhouette NCC there (0..1)."""
 
     translation: Tuple[float, float]
     score: float
+
+
+#: how many silhouette shifts are remembered (a frame's blobs are matched into the same
+#: neighbour by the tracker's reach, the plausibility test, the merged-blob fit and the flow's
+#: start: the same search, done once)
+_SHIFTS_KEPT = 256
+_shifts: "OrderedDict[bytes, Optional[SilhouetteShift]]" = OrderedDict()
+_shifts_lock = threading.Lock()
 
 
 def _parabola(lo: float, mid: float, hi: float) -> float:
@@ -89,9 +100,36 @@ def silhouette_shift(labels_a: np.ndarray, blob: Blob, mask_b: np.ndarray
     sub_b = mask_b[cy0:cy1, cx0:cx1]
     if not sub_b.any():
         return None
+    sel = labels_a[by:by + bh, bx:bx + bw] == blob.label
+    # the answer depends on the blob's silhouette and b's mask in the window alone: remembered
+    # by their content (the same search is asked for by several stages)
+    key = hashlib.blake2b(np.packbits(sel).tobytes() + np.packbits(sub_b).tobytes()
+                          + repr((blob.bbox, (h, w), sub_b.shape)).encode(),
+                          digest_size=16).digest()
+    with _shifts_lock:
+        if key in _shifts:
+            _shifts.move_to_end(key)
+            return _shifts[key]
+    out = _silhouette_shift(sel, sub_b, blob.bbox, reach, f, (cx0, cy0))
+    with _shifts_lock:
+        _shifts[key] = out
+        while len(_shifts) > _SHIFTS_KEPT:
+            _shifts.popitem(last=False)
+    return out
+
+
+def _silhouette_shift(sel: np.ndarray, sub_b: np.ndarray, bbox: Tuple[int, int, int, int],
+                      reach: int, f: int, corner: Tuple[int, int]) -> Optional[SilhouetteShift]:
+    """:func:`silhouette_shift` of the blob's pixels ``sel`` (its bounding box ``bbox``) on
+    b's mask ``sub_b`` (the window's part on screen, its top-left at ``corner``)."""
+    bx, by, bw, bh = bbox
+    x0, y0 = bx - reach, by - reach
+    x1, y1 = bx + bw + reach, by + bh + reach
+    cx0, cy0 = corner
+    cy1, cx1 = cy0 + sub_b.shape[0], cx0 + sub_b.shape[1]
     area = np.zeros((y1 - y0, x1 - x0), np.float32)
     area[cy0 - y0:cy1 - y0, cx0 - x0:cx1 - x0] = sub_b
-    tpl = (labels_a[by:by + bh, bx:bx + bw] == blob.label).astype(np.float32)
+    tpl = sel.astype(np.float32)
     if f > 1:
         def down(a: np.ndarray) -> np.ndarray:
             return cv2.resize(a, (max(a.shape[1] // f, 1), max(a.shape[0] // f, 1)),

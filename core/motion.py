@@ -230,13 +230,13 @@ REVERSE_COVER = 0.9
 MIN_ROUND_OVERLAP = 0.8
 
 
-def _reverse_fill(init: np.ndarray, box: tuple, grown: np.ndarray, unmatched: list,
+def _reverse_fill(sub: np.ndarray, box: tuple, grown: np.ndarray, unmatched: list,
                   a: FrameData, b: FrameData, rev: Optional[List[BlobMotion]] = None) -> List[int]:
     """Fallback for blobs of a that no rigid motion explains, typically two objects merged into
     one blob in a that are apart in b (they cross): track b's blobs into a, and give each pixel
     x of an unmatched blob the motion of the b-blob whose moved footprint covers it,
-    ``V(x) = T^-1(x) - x``. Fills ``init`` in place (box coordinates of ``grown``); returns the
-    labels of the unmatched blobs covered to REVERSE_COVER. a, b: the two frames' gray, mask,
+    ``V(x) = T^-1(x) - x``. Fills ``sub`` (the flow's start over ``box``, box coordinates like
+    ``grown``) in place; returns the labels of the unmatched blobs covered to REVERSE_COVER. a, b: the two frames' gray, mask,
     labels and blobs; rev: the matched motions of b's blobs into a (tracked here if None)."""
     labels_a, labels_b = a.labels, b.labels
     if rev is None:
@@ -244,7 +244,6 @@ def _reverse_fill(init: np.ndarray, box: tuple, grown: np.ndarray, unmatched: li
     if not rev:
         return []
     y0, x0 = box[0].start, box[1].start
-    sub = init[box]
     todo = np.isin(grown, unmatched)
     done = np.zeros_like(todo)
     ys, xs = np.nonzero(todo)
@@ -357,25 +356,27 @@ def _reverse_motions(a: FrameData, b: FrameData) -> List[BlobMotion]:
             if m.matched]
 
 
-def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[BlobMotion],
-                 a: FrameData, b: FrameData, unmatched: Sequence[int], rev: List[BlobMotion],
-                 carry: Sequence[BlobMotion], used: list, guessed: np.ndarray,
-                 objects: np.ndarray) -> List[int]:
+def _merged_fill(sub_init: np.ndarray, box: tuple, grown: np.ndarray,
+                 motions: List[BlobMotion], a: FrameData, b: FrameData, unmatched: Sequence[int],
+                 rev: List[BlobMotion], carry: Sequence[BlobMotion], used: list,
+                 guessed: np.ndarray, splits: list) -> List[int]:
     """Several rigid motions for blobs of a that one does not explain: objects merged into one
     blob (:func:`core.objects.fit_merged`). An unmatched blob is tried with the motions
     ``carry`` (a -> b, from the neighbouring pairs), b's blobs tracked into a (``rev``,
     inverted), then the tracker's own best match of it; a matched blob with a carried motion
     of another object inside its box (two objects merged, the tracker matching the larger) with
     its own match and those, and only a fit of two motions or more counts (it is then marked
-    unmatched in ``motions``: its one rigid motion is not the blob's). Fills ``init`` in place
-    on each fitted blob and its grown ring (box coordinates of ``grown``; the ring takes the
-    motion of the nearest blob pixel); appends the motions used to ``used``, marks the pixels
-    no motion explains in ``guessed`` (bool (H, W)) and gives each motion's pixels a label of
-    their own in ``objects`` (a copy of a's labels); returns the labels fitted."""
+    unmatched in ``motions``: its one rigid motion is not the blob's). Fills ``sub_init`` (the
+    flow's start over ``box``, box coordinates like ``grown``) in place on each fitted blob and
+    its grown ring (the ring takes the motion of the nearest blob pixel); appends the motions
+    used to ``used``, marks the pixels no motion explains in ``guessed`` (bool, ``box``'s
+    shape) and appends to ``splits`` each fitted blob's ``(bbox, choice, first label)``: its
+    pixels of motion k take the new label ``first + k`` (:func:`_split_objects`); returns the
+    labels fitted."""
     y0, x0 = box[0].start, box[1].start
     inverted = [invert(m) for m in rev]
     fitted = []
-    next_label = int(objects.max()) + 1
+    next_label = None
     for k, m in enumerate(motions):
         blob = next((bl for bl in a.blobs if bl.label == m.label), None)
         if blob is None:
@@ -406,10 +407,10 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
             continue
         used += fitted_motions
         bx, by, bw, bh = blob.bbox
-        guessed[by:by + bh, bx:bx + bw] |= (choice >= 0) & ~ok
-        sub = objects[by:by + bh, bx:bx + bw]
-        for k in range(len(fitted_motions)):
-            sub[choice == k] = next_label + k
+        guessed[by - y0:by - y0 + bh, bx - x0:bx - x0 + bw] |= (choice >= 0) & ~ok
+        if next_label is None:
+            next_label = int(a.labels.max()) + 1
+        splits.append((blob.bbox, choice, next_label))
         next_label += len(fitted_motions)
         # the blob's grown ring (box coordinates), inside the blob's box grown by GROW
         gx0, gy0 = max(bx - x0 - GROW, 0), max(by - y0 - GROW, 0)
@@ -429,7 +430,7 @@ def _merged_fill(init: np.ndarray, box: tuple, grown: np.ndarray, motions: List[
             oy, ox = np.nonzero(inside)
             idx = near[ring] - 1
             big[ring] = big[oy[idx], ox[idx]]
-        dst = init[box][gy0:gy1, gx0:gx1]
+        dst = sub_init[gy0:gy1, gx0:gx1]
         dst[region] = big[region]
         fitted.append(m.label)
     return fitted
@@ -588,8 +589,11 @@ class TrackedPair:
 class ExplainedPair:
     """The second stage of :func:`estimate_motion`: which blobs the rigid motions (own,
     carried, reverse) explain, before the flow. ``blobs``, ``unexplained``, ``rigid``,
-    ``guessed``, ``objects``, ``partial`` are :class:`PairMotion`'s; ``init`` the start of the
-    flow in ``tracked.box`` (zero outside it), used up by :func:`finish_pair`."""
+    ``partial`` are :class:`PairMotion`'s, ``guessed`` its over ``tracked.box`` (box
+    coordinates), ``objects`` what makes its: the fitted blobs' (bbox, choice, first label)
+    (:func:`_split_objects`; None where nothing was fitted); ``init`` the start of the flow
+    over ``tracked.box`` (box coordinates), used up by :func:`finish_pair`. Only finished
+    estimates are made into full-frame planes."""
 
     tracked: TrackedPair
     init: Optional[np.ndarray]
@@ -597,7 +601,7 @@ class ExplainedPair:
     unexplained: List[int]
     rigid: list
     guessed: Optional[np.ndarray]
-    objects: Optional[np.ndarray]
+    objects: Optional[list]
     partial: List[int]
 
 
@@ -664,11 +668,9 @@ def explain_pair(t: TrackedPair, carry: Sequence[BlobMotion] = ()) -> ExplainedP
     fa, fb, box = t.a, t.b, t.box
     if t.empty:
         return ExplainedPair(t, None, [], [], [], None, None, [])
-    h, w = fa.mask.shape
     labels_a, blobs_a, blobs_b = fa.labels, fa.blobs, fb.blobs
     motions = list(t.motions)
-    init = np.zeros((h, w, 2), np.float32)
-    init[box] = t.start
+    sub = t.start.copy()     # the flow's start over the box (box coordinates)
     grown = t.grown
     # blobs the tracker left out (too many, too small: a poor plate's slivers) get no reverse
     # fill; they are the flow's alone, so the background is not held then (the flow must see
@@ -677,24 +679,34 @@ def explain_pair(t: TrackedPair, carry: Sequence[BlobMotion] = ()) -> ExplainedP
     tracked = tracked_blobs(blobs_a)
     unmatched = [m.label for m in motions if not m.matched and m.label in tracked]
     fitted: List[BlobMotion] = []
-    guessed = np.zeros((h, w), bool)
+    guessed = np.zeros(grown.shape, bool)
     rev = _reverse_motions(fa, fb) if unmatched and blobs_b else []
     # merged blobs: several motions, each pixel the one that explains it
-    objects = labels_a.copy()
-    covered = _merged_fill(init, box, grown, motions, fa, fb, unmatched, rev, carry, fitted,
-                           guessed, objects)
+    splits: list = []
+    covered = _merged_fill(sub, box, grown, motions, fa, fb, unmatched, rev, carry, fitted,
+                           guessed, splits)
     rest = [lab for lab in unmatched if lab not in covered]
     if rest and rev:
-        covered += _reverse_fill(init, box, grown, rest, fa, fb, rev)
+        covered += _reverse_fill(sub, box, grown, rest, fa, fb, rev)
     unexplained = [lab for lab in unmatched if lab not in covered]
     rigid = [m for m in motions if m.matched] + fitted
     by_label = {bl.label: bl for bl in blobs_a}
     partial = [m.label for m in motions if m.matched and m.label not in covered
                and explained_share(fa.gray, labels_a, by_label[m.label], fb.gray, fb.mask, m)
                < PARTIAL]
-    return ExplainedPair(t, init[box].copy(), motions, unexplained, rigid,
-                         guessed if fitted else None,
-                         objects if fitted else None, partial)
+    return ExplainedPair(t, sub, motions, unexplained, rigid, guessed if fitted else None,
+                         splits if fitted else None, partial)
+
+
+def _split_objects(labels: np.ndarray, splits: list) -> np.ndarray:
+    """A copy of a's blob labels with each fitted blob split into its motions' pixels
+    (``_merged_fill``'s ``splits``: (bbox, choice, first label))."""
+    objects = labels.copy()
+    for (bx, by, bw, bh), choice, first in splits:
+        sub = objects[by:by + bh, bx:bx + bw]
+        on = choice >= 0
+        sub[on] = first + choice[on]
+    return objects
 
 
 def finish_pair(e: ExplainedPair) -> PairMotion:
@@ -750,7 +762,12 @@ def finish_pair(e: ExplainedPair) -> PairMotion:
         # a round blob may be a ball rolling: its texture turns inside the silhouette
         _roll_balls(init, fa, gray_b, a8, b8, mask_b, grown, box, settings.flow)
     field_out[box] = np.where(mask_a[box][..., None], init[box], np.float32(0.0))
-    return PairMotion(field_out, e.blobs, e.unexplained, e.rigid, e.guessed, e.objects,
+    guessed = None
+    if e.guessed is not None:
+        guessed = np.zeros((h, w), bool)
+        guessed[box] = e.guessed
+    objects = None if e.objects is None else _split_objects(labels_a, e.objects)
+    return PairMotion(field_out, e.blobs, e.unexplained, e.rigid, guessed, objects,
                       e.partial, sorted(started))
 
 

@@ -204,15 +204,29 @@ def residual(gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarray, m: Blob
     """Per-point residual of motion m at the points (xs, ys) of frame a (float arrays, any
     shape): ``|a(x) - b(T x)|`` (display gray), plus OFF_MASK where T x lands off b's moving
     mask, NaN where it lands off-screen. Bilinear in b."""
-    h, w = mask_b.shape
-    mx, my = moved_to(m, xs.astype(np.float64), ys.astype(np.float64))
-    mx, my = mx.astype(np.float32), my.astype(np.float32)
-    va = gray_a[np.clip(np.rint(ys).astype(np.int64), 0, h - 1),
-                np.clip(np.rint(xs).astype(np.int64), 0, w - 1)]
-    vb, on = _sample_b(gray_b, mask_b, mx, my)
-    r = (np.abs(va - vb) + np.where(on >= 0.5, 0.0, OFF_MASK)).astype(np.float32)
-    off = (mx < -0.5) | (mx > w - 0.5) | (my < -0.5) | (my > h - 0.5)
-    r[off] = np.nan
+    return _residual_from(_Moved(gray_a, gray_b, mask_b, m, xs, ys))
+
+
+class _Moved:
+    """Frame a at the points (xs, ys) and frame b where motion m takes them: what
+    :func:`residual` and :func:`zero_mean_residual` are made of (sampled once for both).
+    va: a's gray at the nearest pixels; vb, on: b's gray and mask (0..1), bilinear; off: the
+    points m takes off-screen."""
+
+    def __init__(self, gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarray,
+                 m: BlobMotion, xs: np.ndarray, ys: np.ndarray):
+        h, w = mask_b.shape
+        mx, my = moved_to(m, xs.astype(np.float64), ys.astype(np.float64))
+        mx, my = mx.astype(np.float32), my.astype(np.float32)
+        self.va = gray_a[np.clip(np.rint(ys).astype(np.int64), 0, h - 1),
+                         np.clip(np.rint(xs).astype(np.int64), 0, w - 1)]
+        self.vb, self.on = _sample_b(gray_b, mask_b, mx, my)
+        self.off = (mx < -0.5) | (mx > w - 0.5) | (my < -0.5) | (my > h - 0.5)
+
+
+def _residual_from(s: _Moved) -> np.ndarray:
+    r = (np.abs(s.va - s.vb) + np.where(s.on >= 0.5, 0.0, OFF_MASK)).astype(np.float32)
+    r[s.off] = np.nan
     return r
 
 
@@ -237,14 +251,13 @@ def zero_mean_residual(gray_a: np.ndarray, gray_b: np.ndarray, mask_b: np.ndarra
     b's mask times OFF_MASK, so that a change of shading as an object turns under a light (an
     offset of the gray) does not count. xs, ys: (h, w) pixel coordinates of a box of frame a;
     support: bool (h, w), the pixels that count; NaN where none is known."""
-    h, w = mask_b.shape
-    mx, my = moved_to(m, xs, ys)
-    mx, my = mx.astype(np.float32), my.astype(np.float32)
-    va = gray_a[np.clip(np.rint(ys).astype(np.int64), 0, h - 1),
-                np.clip(np.rint(xs).astype(np.int64), 0, w - 1)]
-    vb, on = _sample_b(gray_b, mask_b, mx, my)
-    off = (on < 0.5).astype(np.float32)
-    known = support & ~((mx < -0.5) | (mx > w - 0.5) | (my < -0.5) | (my > h - 0.5))
+    return _zero_mean_from(_Moved(gray_a, gray_b, mask_b, m, xs, ys), support, window)
+
+
+def _zero_mean_from(s: _Moved, support: np.ndarray, window: int = WINDOW) -> np.ndarray:
+    va, vb = s.va, s.vb
+    off = (s.on < 0.5).astype(np.float32)
+    known = support & ~s.off
     k = (window, window)
 
     def box(v: np.ndarray) -> np.ndarray:
@@ -452,10 +465,10 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         # a pixel is explained when some window holding it is (so that the windows straddling
         # two objects do not leave their common edge unexplained); between the motions that
         # explain it, the residual over its 3 x 3 neighbourhood decides
-        r = residual(gray_a, gray_b, mask_b, c, xs, ys)
+        moved = _Moved(gray_a, gray_b, mask_b, c, xs, ys)
+        r = _residual_from(moved)
         cands.append(c)
-        zres.append(np.nan_to_num(zero_mean_residual(gray_a, gray_b, mask_b, c, xs, ys, sel),
-                                  nan=np.inf))
+        zres.append(np.nan_to_num(_zero_mean_from(moved, sel), nan=np.inf))
         close.append(np.nan_to_num(local_residual(r, sel, 3), nan=np.inf))
     for c in candidates:
         if plausible(c):
