@@ -100,7 +100,11 @@ def compute_flow(a8: np.ndarray, b8: np.ndarray, method: str) -> np.ndarray:
 
 
 def _grid(h: int, w: int) -> Tuple[np.ndarray, np.ndarray]:
-    ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+    """(xs, ys) float32 (h, w): each pixel's column and row."""
+    xs = np.empty((h, w), np.float32)
+    ys = np.empty((h, w), np.float32)
+    xs[:] = np.arange(w, dtype=np.float32)
+    ys[:] = np.arange(h, dtype=np.float32)[:, None]
     return xs, ys
 
 
@@ -173,11 +177,10 @@ def refine_field(frame_a: np.ndarray, frame_b: np.ndarray, init: np.ndarray,
     xs, ys = _grid(y1 - y0, x1 - x0)
     xs += x0
     ys += y0
-    warped = cv2.remap(b8, xs + sub_v[..., 0], ys + sub_v[..., 1], cv2.INTER_LINEAR,
-                       borderMode=cv2.BORDER_REPLICATE)
+    dx, dy = xs + sub_v[..., 0], ys + sub_v[..., 1]
+    warped = cv2.remap(b8, dx, dy, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     sub_a = np.ascontiguousarray(a8[y0:y1, x0:x1])
     # pixels whose destination in b is off-screen cannot be checked: keep V there
-    dx, dy = xs + sub_v[..., 0], ys + sub_v[..., 1]
     offscreen = (dx < -0.5) | (dx > w - 0.5) | (dy < -0.5) | (dy > h - 0.5)
     sub_hold = offscreen if hold is None else (offscreen | np.asarray(hold, bool)[y0:y1, x0:x1])
     warped_v = warped  # b warped by V (the guard's reference below)

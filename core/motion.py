@@ -84,6 +84,9 @@ class FrameData:
     tracks: the tracking of this frame's blobs into other frames (:func:`_track`), by the
     other frame's FrameData (a weak reference) and the tracker's options: a pair's reverse fill
     (b into a) and the reverse pair's own tracking are the same search, done once.
+    searches: per other frame (a weak reference), the tracker's placement searches of this
+    frame's blobs into it (``track_blobs(..., memo=)``): a tracking with priors repeats only
+    what the priors change of the one without.
     target(): the frame prepared for the tracker to search (its blobs' and the other frames').
     """
 
@@ -94,6 +97,8 @@ class FrameData:
     blobs: List[Blob]
     tracks: Dict[int, List[Tuple[weakref.ref, dict, list]]] = field(default_factory=dict,
                                                               repr=False, compare=False)
+    searches: Dict[int, Tuple[weakref.ref, dict]] = field(default_factory=dict, repr=False,
+                                                          compare=False)
     _target: Optional[Target] = field(default=None, repr=False, compare=False)
 
     def target(self) -> Target:
@@ -117,8 +122,11 @@ def _track(a: FrameData, b: FrameData, **options) -> list:
     for hit in hits:
         if hit[1] == options:
             return list(hit[2])
+    a.searches = {k: v for k, v in a.searches.items() if v[0]() is not None}
+    if id(b) not in a.searches or a.searches[id(b)][0]() is not b:
+        a.searches[id(b)] = (weakref.ref(b), {})
     motions = track_blobs(a.gray, a.labels, a.blobs, b.gray, b.mask, b.blobs, **options,
-                          target=b.target())
+                          target=b.target(), memo=a.searches[id(b)][1])
     a.tracks = {k: v for k, v in a.tracks.items() if v and v[0][0]() is not None}
     a.tracks[id(b)] = hits[-(TRACKS_KEPT - 1):] + [(weakref.ref(b), dict(options), motions)]
     return list(motions)

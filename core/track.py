@@ -80,7 +80,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import List, Mapping, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
@@ -707,7 +707,12 @@ def _factors(blob: Blob, size: int) -> Tuple[int, int]:
     return fc, ff
 
 
-def _climb(level: _Level, tp: _Template, f: int, ang: float, px: float, py: float, v: float,
+#: match(level f, angle, px, py, r) -> (x, y, score): a rendition of the blob matched in a
+#: window (:func:`_match_window`)
+Matcher = Callable[[int, float, float, float, int], Tuple[float, float, float]]
+
+
+def _climb(match: Matcher, f: int, ang: float, px: float, py: float, v: float,
            step: float, max_steps: int = 8) -> Tuple[float, float, float, float]:
     """Local angle search at level f around (ang, px, py) (level coordinates): hill-climb in
     steps of ``step`` radians re-matching in a +-2 px window, then a parabolic fit."""
@@ -715,7 +720,7 @@ def _climb(level: _Level, tp: _Template, f: int, ang: float, px: float, py: floa
 
     def at(k: int) -> Tuple[float, float, float]:
         if k not in cache:
-            cache[k] = _match_window(level, tp.rotated(ang + k * step, f), px, py, 2)
+            cache[k] = match(f, ang + k * step, px, py, 2)
         return cache[k]
 
     k = 0
@@ -729,7 +734,7 @@ def _climb(level: _Level, tp: _Template, f: int, ang: float, px: float, py: floa
     best = (ang + k * step, x, y, val)
     if abs(off) > 1e-3:
         a2 = ang + (k + off) * step
-        x2, y2, v2 = _match_window(level, tp.rotated(a2, f), x, y, 2)
+        x2, y2, v2 = match(f, a2, x, y, 2)
         if v2 >= val:
             best = (a2, x2, y2, v2)
     return best
@@ -755,7 +760,8 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
                 min_score: float = MIN_SCORE,
                 priors: Optional[Mapping[int, Prior]] = None,
                 reach: Optional[Mapping[int, float]] = None,
-                target: Optional[Target] = None) -> List[BlobMotion]:
+                target: Optional[Target] = None,
+                memo: Optional[Dict[tuple, tuple]] = None) -> List[BlobMotion]:
     """Rigid motion (rotation about the centroid + translation) of each blob of a into b.
 
     image_a, image_b: grayscale float32 (H, W) frames (display gray, 0..1); the moving images are
@@ -773,6 +779,9 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
         None, are searched over the whole frame.
     target: ``Target(image_b, mask_b)`` made beforehand (frame b prepared once for all the
         blobs and frames tracked into it); it must be of these image_b and mask_b.
+    memo: a dict kept by the caller for these frames and blobs (the same image_a, labels_a,
+        blobs_a, image_b, mask_b): every placement search is remembered there, so tracking
+        them again with other priors or reaches repeats only the searches that differ.
     Returns one :class:`BlobMotion` per blob of a, in the same order.
     """
     image_a = np.asarray(image_a, np.float32)
@@ -797,6 +806,30 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
             out.append(fail)
             continue
         fc, ff = _factors(blob, tp.size)
+        known = (blob.label, blob.bbox, pad)
+
+        def remembered(key: tuple, compute: Callable[[], tuple]) -> tuple:
+            """compute(), remembered in ``memo`` under the blob and ``key``."""
+            if memo is None:
+                return compute()
+            key = known + key
+            if key not in memo:
+                memo[key] = compute()
+            return memo[key]
+
+        def match(f: int, ang: float, px: float, py: float, r: int,
+                  tp: _Template = tp) -> Tuple[float, float, float]:
+            return remembered(("window", f, ang, px, py, r), lambda: _match_window(
+                search.level(f), tp.rotated(ang, f), px, py, r))
+
+        def coarse(ang: float, region: Tuple[int, int, int, int], tp: _Template = tp,
+                   fc: int = fc, lc: _Level = search.level(fc)
+                   ) -> Optional[Tuple[float, float, float, bool]]:
+            rend = tp.rotated(ang, fc)
+            if rend.empty:
+                return None
+            return _best(lc, rend, *region) + (rend.textured,)
+
         # coarse search: for every blob of b, the renditions rotated to its orientation (both
         # ways round, theta being defined mod pi) and the unrotated one, over every placement
         # that overlaps that blob (elsewhere b's moving image is zero), off-screen included
@@ -825,12 +858,13 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
                     angles.append(a)
             region = windows[bb.label]
             for ang in angles:
-                rend = tp.rotated(ang, fc)
-                if rend.empty:
+                got = remembered(("coarse", fc, ang, region),
+                                 lambda ang=ang, region=region: coarse(ang, region))
+                if got is None:
                     continue
-                x, y, v = _best(lc, rend, *region)
+                x, y, v, textured = got
                 found.append((v, ang, x, y))
-                if v >= _EARLY and rend.textured:  # a flat blob's silhouette is too lenient
+                if v >= _EARLY and textured:  # a flat blob's silhouette is too lenient
                     sure = True
                     break
             if sure:
@@ -847,14 +881,14 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
         prior_at = None
         if prior is not None:
             # the predicted motion, matched at the coarse level within PRIOR_PX of its placement
-            rend = tp.rotated(prior.angle, fc)
             px = (prior.translation[0] + to_full[0]) / fc
             py = (prior.translation[1] + to_full[1]) / fc
-            inside = (0 <= px <= lc.shape[1] - rend.n and 0 <= py <= lc.shape[0] - rend.n)
+            inside = (0 <= px <= lc.shape[1] - n and 0 <= py <= lc.shape[0] - n)
             if not inside:
                 prior = None  # predicted beyond the padded frame: nothing to try there
-            elif not rend.empty:
-                x, y, v = _match_window(lc, rend, px, py, prior.window(fc))
+            elif not remembered(("empty", fc, prior.angle),
+                                lambda: (tp.rotated(prior.angle, fc).empty,))[0]:
+                x, y, v = match(fc, prior.angle, px, py, prior.window(fc))
                 prior_at = (v, prior.angle, x, y)
                 found.append(prior_at)
         if not found:
@@ -894,23 +928,22 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
             # skips the coarse search (a fine texture, e.g. stripes, aliases at the coarse
             # level: the true placement may score low there and drift)
             if cand is prior_at and ff != fc:
-                x, y, v = _match_window(lf, tp.rotated(ang, ff),
-                                        (prior.translation[0] + to_full[0]) / ff,
-                                        (prior.translation[1] + to_full[1]) / ff,
-                                        prior.window(ff))
-                ang, x, y, v = _climb(lf, tp, ff, ang, x, y, v, step_f)
+                x, y, v = match(ff, ang, (prior.translation[0] + to_full[0]) / ff,
+                                (prior.translation[1] + to_full[1]) / ff, prior.window(ff))
+                ang, x, y, v = _climb(match, ff, ang, x, y, v, step_f)
             elif ff != fc:
-                ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c)
-                x, y, v = _match_window(lf, tp.rotated(ang, ff), x * k, y * k, k + 1)
-                ang, x, y, v = _climb(lf, tp, ff, ang, x, y, v, step_f)
+                ang, x, y, v = _climb(match, fc, ang, x, y, v, step_c)
+                x, y, v = match(ff, ang, x * k, y * k, k + 1)
+                ang, x, y, v = _climb(match, ff, ang, x, y, v, step_f)
             else:
-                ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c)
-                ang, x, y, v = _climb(lc, tp, fc, ang, x, y, v, step_c / 4.0)
+                ang, x, y, v = _climb(match, fc, ang, x, y, v, step_c)
+                ang, x, y, v = _climb(match, fc, ang, x, y, v, step_c / 4.0)
             refined.append((ang, x, y, v))
         ang, x, y, v = _choose(refined, lambda c: handicap(c[0], c[1], c[2], ff),
                                prior, to_full, ff, tp.radius)
         # judged at the finer level: full resolution is too strict under deformation
-        score = _judge(lf, tp.rotated(ang, ff), x, y)
+        score = remembered(("judge", ff, ang, x, y),
+                           lambda: (_judge(lf, tp.rotated(ang, ff), x, y),))[0]
         x, y = x * ff, y * ff
         if ff > 1:
             # last fraction of a pixel: the score peak of a textured blob is about one pixel
@@ -920,12 +953,16 @@ def track_blobs(image_a: np.ndarray, labels_a: np.ndarray, blobs_a: Sequence[Blo
             # (on the central part of the blob only, at most _FINE_MAX_SIDE px across: cheap)
             r = ff // 2 + 1
             half = _FINE_MAX_SIDE // 2
-            if 2 * half + 1 < tp.size:
-                rd, ix, iy = _central(tp, ang, half)
-            else:
-                rd, ix, iy = tp.rotated(ang, 1), 0, 0
-            x1, y1, _ = _match_window(search.level(1), rd, x + ix, y + iy, r)
-            x1, y1 = x1 - ix, y1 - iy
+
+            def last(ang: float = ang, x: float = x, y: float = y, r: int = r,
+                     tp: _Template = tp) -> Tuple[float, float]:
+                if 2 * half + 1 < tp.size:
+                    rd, ix, iy = _central(tp, ang, half)
+                else:
+                    rd, ix, iy = tp.rotated(ang, 1), 0, 0
+                x1, y1, _ = _match_window(search.level(1), rd, x + ix, y + iy, r)
+                return x1 - ix, y1 - iy
+            x1, y1 = remembered(("last", ang, x, y, r), last)
             if abs(x1 - x) < r and abs(y1 - y) < r:
                 x, y = x1, y1
         dx = x - pad - tp.origin[0]
