@@ -85,8 +85,9 @@ class FrameData:
     other frame's FrameData (a weak reference) and the tracker's options: a pair's reverse fill
     (b into a) and the reverse pair's own tracking are the same search, done once.
     searches: per other frame (a weak reference), the tracker's placement searches of this
-    frame's blobs into it (``track_blobs(..., memo=)``): a tracking with priors repeats only
-    what the priors change of the one without.
+    frame's blobs into it (``track_blobs(..., memo=)``: a tracking with priors repeats only
+    what the priors change of the one without) and the parts of merged blobs tracked into it
+    (``fit_merged(..., memo=)``).
     target(): the frame prepared for the tracker to search (its blobs' and the other frames').
     """
 
@@ -97,8 +98,8 @@ class FrameData:
     blobs: List[Blob]
     tracks: Dict[int, List[Tuple[weakref.ref, dict, list]]] = field(default_factory=dict,
                                                               repr=False, compare=False)
-    searches: Dict[int, Tuple[weakref.ref, dict]] = field(default_factory=dict, repr=False,
-                                                          compare=False)
+    searches: Dict[int, Tuple[weakref.ref, Dict[str, dict]]] = field(
+        default_factory=dict, repr=False, compare=False)
     _target: Optional[Target] = field(default=None, repr=False, compare=False)
 
     def target(self) -> Target:
@@ -122,14 +123,20 @@ def _track(a: FrameData, b: FrameData, **options) -> list:
     for hit in hits:
         if hit[1] == options:
             return list(hit[2])
-    a.searches = {k: v for k, v in a.searches.items() if v[0]() is not None}
-    if id(b) not in a.searches or a.searches[id(b)][0]() is not b:
-        a.searches[id(b)] = (weakref.ref(b), {})
     motions = track_blobs(a.gray, a.labels, a.blobs, b.gray, b.mask, b.blobs, **options,
-                          target=b.target(), memo=a.searches[id(b)][1])
+                          target=b.target(), memo=_memo(a, b, "placements"))
     a.tracks = {k: v for k, v in a.tracks.items() if v and v[0][0]() is not None}
     a.tracks[id(b)] = hits[-(TRACKS_KEPT - 1):] + [(weakref.ref(b), dict(options), motions)]
     return list(motions)
+
+
+def _memo(a: FrameData, b: FrameData, name: str) -> dict:
+    """The dict ``name`` that ``a`` keeps for searches into ``b`` (:attr:`FrameData.searches`;
+    dropped with b)."""
+    a.searches = {k: v for k, v in a.searches.items() if v[0]() is not None}
+    if id(b) not in a.searches or a.searches[id(b)][0]() is not b:
+        a.searches[id(b)] = (weakref.ref(b), {})
+    return a.searches[id(b)][1].setdefault(name, {})
 
 
 def _reach(a: FrameData, mask_b: np.ndarray, priors: Optional[Mapping[int, Prior]] = None
@@ -394,7 +401,8 @@ def _merged_fill(sub_init: np.ndarray, box: tuple, grown: np.ndarray,
             # parts are searched within the blob's plausible radius (plausible_parts below)
             fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs,
                              list(carry) + inverted, m, split=True,
-                             reach=blob_radius(a.labels, blob, b.mask), target=b.target())
+                             reach=blob_radius(a.labels, blob, b.mask), target=b.target(),
+                             memo=_memo(a, b, "parts"))
         elif m.matched and carry:
             bx, by, bw, bh = blob.bbox
             others = [c for c in carry if bx <= c.centroid[0] < bx + bw

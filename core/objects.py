@@ -30,6 +30,7 @@ Conventions: pixels, x right / y down; a rigid motion is a :class:`core.track.Bl
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import replace
 from typing import Dict, List, Optional, Sequence, Tuple
@@ -419,7 +420,8 @@ def explained_share(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b
 def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.ndarray,
                mask_b: np.ndarray, blobs_b: Sequence[Blob], candidates: Sequence[BlobMotion],
                own: Optional[BlobMotion] = None, peels: int = PEELS, split: bool = False,
-               reach: Optional[float] = None, target: Optional[Target] = None
+               reach: Optional[float] = None, target: Optional[Target] = None,
+               memo: Optional[Dict[bytes, BlobMotion]] = None
                ) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray, List[BlobMotion]]]:
     """Several rigid motions for one blob of a (two objects merged into one silhouette).
 
@@ -437,6 +439,9 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
     non-rigid body that a blob's own pieces explain). reach: how far (pixels, in x and y) a
     part tracked on its own may move (:func:`core.coherence.blob_radius`; None: anywhere);
     target: frame b prepared for the tracker (:class:`core.track.Target`), if at hand.
+    memo: a dict the caller keeps for these two frames: the parts tracked on their own are
+    remembered there by their pixels (fits of the same blob with other candidates often leave
+    the same part unexplained).
 
     Returns None when under COVER of the blob's pixels is explained; else (choice, explained,
     field, motions) over the blob's bounding box: choice int (h, w) the index into motions of
@@ -512,13 +517,21 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         # the part as a blob of its own (found in the blob's box, placed in the frame)
         sub, pblobs = find_blobs(part)
         pb = max(pblobs, key=lambda b: b.area)
-        plabels = np.zeros(labels_a.shape, np.int32)
-        plabels[y0:y0 + bh, x0:x0 + bw] = np.where(sub == pb.label, pb.label, 0)
+        own_part = sub == pb.label
         pb = replace(pb, centroid=(pb.centroid[0] + x0, pb.centroid[1] + y0),
                      bbox=(pb.bbox[0] + x0, pb.bbox[1] + y0) + tuple(pb.bbox[2:]))
-        m = track_blobs(gray_a, plabels, [pb], gray_b, mask_b, blobs_b, min_score=0.0,
-                        reach=None if reach is None else {pb.label: reach},
-                        target=target)[0]
+        key = hashlib.blake2b(np.packbits(own_part).tobytes()
+                              + repr((blob.bbox, pb.bbox, reach)).encode(),
+                              digest_size=16).digest()
+        m = None if memo is None else memo.get(key)
+        if m is None:
+            plabels = np.zeros(labels_a.shape, np.int32)
+            plabels[y0:y0 + bh, x0:x0 + bw] = np.where(own_part, pb.label, 0)
+            m = track_blobs(gray_a, plabels, [pb], gray_b, mask_b, blobs_b, min_score=0.0,
+                            reach=None if reach is None else {pb.label: reach},
+                            target=target)[0]
+            if memo is not None:
+                memo[key] = m
         if not plausible(m):
             break
         add(m)

@@ -421,28 +421,33 @@ class _Level:
         self.shape = (img.shape[0] + 2 * pad, img.shape[1] + 2 * pad)
 
     def crop(self, x0: int, y0: int, x1: int, y1: int
-             ) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]:
+             ) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray], np.ndarray, int, int]:
         """(image, mask, on-screen, image^2/mask, x0, y0) of the padded region [x0, x1) x
-        [y0, y1), clipped to the padded frame; zero off-screen."""
+        [y0, y1), clipped to the padded frame; zero off-screen. on-screen is None where the
+        whole region is on screen (one everywhere)."""
         x0, y0 = max(int(x0), 0), max(int(y0), 0)
         x1, y1 = min(int(x1), self.shape[1]), min(int(y1), self.shape[0])
         p = self.pad
         ih, iw = self.planes[0].shape
         ux0, uy0 = max(x0 - p, 0), max(y0 - p, 0)
         ux1, uy1 = min(x1 - p, iw), min(y1 - p, ih)
+        inside = (ux0 == x0 - p and uy0 == y0 - p and ux1 == x1 - p and uy1 == y1 - p)
         out = []
         for plane in self.planes:
-            a = np.zeros((y1 - y0, x1 - x0), np.float32)
-            if ux1 > ux0 and uy1 > uy0:
-                a[uy0 + p - y0:uy1 + p - y0, ux0 + p - x0:ux1 + p - x0] = \
-                    plane[uy0:uy1, ux0:ux1]
+            if inside:
+                a = plane[uy0:uy1, ux0:ux1]    # a view: nothing to pad
+            else:
+                a = np.zeros((y1 - y0, x1 - x0), np.float32)
+                if ux1 > ux0 and uy1 > uy0:
+                    a[uy0 + p - y0:uy1 + p - y0, ux0 + p - x0:ux1 + p - x0] = \
+                        plane[uy0:uy1, ux0:ux1]
             out.append(a)
         img, msk = out
         vy, vx = (np.zeros(y1 - y0, np.float32), np.zeros(x1 - x0, np.float32))
         if ux1 > ux0 and uy1 > uy0:
             vy[uy0 + p - y0:uy1 + p - y0] = self.vis[0][uy0:uy1]
             vx[ux0 + p - x0:ux1 + p - x0] = self.vis[1][ux0:ux1]
-        vis = np.outer(vy, vx)
+        vis = None if vy.min() >= 1.0 and vx.min() >= 1.0 else np.outer(vy, vx)
         # at reduced levels the mask is fractional: b's value at a pixel is img / msk with
         # weight msk, so the weighted sum of squares needs img^2 / msk (computed on the crop
         # only: most of a level is never visited)
@@ -533,7 +538,7 @@ def _ncc(level: _Level, rd: _Rendition, x0: int, y0: int, x1: int,
         return cv2.matchTemplate(sub, t, cv2.TM_CCORR).astype(np.float64)
 
     # silhouette
-    on = rd.sum_sup if vis.min() >= 1.0 else corr(vis, rd.sup)
+    on = rd.sum_sup if vis is None else corr(vis, rd.sup)
     ov = corr(msk, rd.sup)
     if rd.known is None:
         # b's mask under the whole n x n window: a box sum
@@ -563,7 +568,7 @@ def _ncc(level: _Level, rd: _Rendition, x0: int, y0: int, x1: int,
     valid = ok & (mb > 0)
     if parts:
         # share of the template's (on-screen) core that lands on b's mask
-        on_core = rd.sum_core if vis.min() >= 1.0 else corr(vis, rd.core)
+        on_core = rd.sum_core if vis is None else corr(vis, rd.core)
         cover = np.clip(corr(msk, rd.core) / np.maximum(on_core, 1e-9), 0.0, 1.0)
         return sil, z, cover, valid
     score = sil if z is None else np.sqrt(sil) * z

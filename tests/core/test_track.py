@@ -233,7 +233,8 @@ def _direct_scores(tp, angle: float, f: int, level, x0: int, y0: int, nx: int, n
     for y in range(ny):
         for x in range(nx):
             win = (slice(y, y + n), slice(x, x + n))
-            mb_w, img_w, sq_w, vis_w = msk[win], img[win], sq[win], vis[win]
+            mb_w, img_w, sq_w = msk[win], img[win], sq[win]
+            vis_w = 1.0 if vis is None else vis[win]   # None: all of the region on screen
             on, ov, mb = (vis_w * sup).sum(), (mb_w * sup).sum(), (mb_w * known).sum()
             if on < MIN_VISIBLE * sup.sum() or mb <= 0:
                 continue
