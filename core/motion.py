@@ -173,14 +173,30 @@ def frame_data(frame: np.ndarray, mask: np.ndarray,
     return FrameData(gray, to_gray8(gray), mask, labels, blobs)
 
 
-def _grow_labels(labels: np.ndarray, radius: int) -> np.ndarray:
+def _grow_labels(labels: np.ndarray, radius: int,
+                 boxes: Optional[Sequence[Tuple[int, int, int, int]]] = None) -> np.ndarray:
     """Labels grown into the background by ``radius`` px (where blobs meet, the larger label
-    wins); blob pixels keep their own label."""
+    wins); blob pixels keep their own label. boxes: the bounding boxes (x, y, w, h, in labels'
+    pixels) of every labelled region, if known: the dilation (a maximum over a disc) is then
+    worked out around each only, the same labels."""
     if radius <= 0 or labels.max() == 0:
         return labels
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    src = labels.astype(np.float32)  # exact for < 2**24 labels
-    grown = cv2.dilate(src, k).astype(np.int32)
+    if boxes is None:
+        src = labels.astype(np.float32)  # exact for < 2**24 labels
+        grown = cv2.dilate(src, k).astype(np.int32)
+        return np.where(labels > 0, labels, grown).astype(np.int32)
+    h, w = labels.shape
+    grown = np.zeros((h, w), np.int32)
+    for x, y, bw, bh in boxes:
+        # every pixel within radius of the region, from the labels within radius of those
+        x0, y0 = max(x - radius, 0), max(y - radius, 0)
+        x1, y1 = min(x + bw + radius, w), min(y + bh + radius, h)
+        cx0, cy0 = max(x0 - radius, 0), max(y0 - radius, 0)
+        cx1, cy1 = min(x1 + radius, w), min(y1 + radius, h)
+        d = cv2.dilate(labels[cy0:cy1, cx0:cx1].astype(np.float32), k)
+        dst = grown[y0:y1, x0:x1]
+        np.maximum(dst, d[y0 - cy0:y1 - cy0, x0 - cx0:x1 - cx0].astype(np.int32), out=dst)
     return np.where(labels > 0, labels, grown).astype(np.int32)
 
 
@@ -345,22 +361,30 @@ def _extend(grown: np.ndarray, moves: List[BlobMotion], blobs: List[Blob],
         c, s = np.cos(m.angle), np.sin(m.angle)
         cx, cy = m.centroid
         tx, ty = m.translation
-        # back(x) = mask_b(T(x)), T(x) = R x + (c + t - R c)
+        # only b's mask around the blob's own box counts (not other objects'): the rest is
+        # worked out in that window only
+        x, y, w, h = boxes[m.label]
+        wy0, wx0 = max(y - 2 * GROW, 0), max(x - 2 * GROW, 0)
+        wy1, wx1 = min(max(y + h + 2 * GROW, 0), bh), min(max(x + w + 2 * GROW, 0), bw)
+        if wy1 <= wy0 or wx1 <= wx0:
+            continue
+        # back(x) = mask_b(T(x)), T(x) = R x + (c + t - R c); warped over the whole box (the
+        # nearest-pixel warp of the window alone rounds a few edge pixels otherwise)
         mat = np.float32([[c, -s, cx + tx - (c * cx - s * cy)],
                           [s, c, cy + ty - (s * cx + c * cy)]])
         back = cv2.warpAffine(src, mat, (bw, bh), flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
-                              borderMode=cv2.BORDER_CONSTANT, borderValue=0) > 0
-        # only b's mask around the blob's own box counts (not other objects')
-        x, y, w, h = boxes[m.label]
-        win = np.zeros((bh, bw), bool)
-        win[max(y - 2 * GROW, 0):max(y + h + 2 * GROW, 0),
-            max(x - 2 * GROW, 0):max(x + w + 2 * GROW, 0)] = True
-        back &= win
+                              borderMode=cv2.BORDER_CONSTANT, borderValue=0)[wy0:wy1, wx0:wx1]
         if not back.any():
             continue
-        near = cv2.dilate(back.astype(np.uint8), k).astype(bool) & (ext == 0)
-        ext[near] = m.label
-        back_all |= back
+        # the dilation spreads GROW px beyond the window at most: worked out there
+        gy0, gx0 = max(wy0 - GROW, 0), max(wx0 - GROW, 0)
+        gy1, gx1 = min(wy1 + GROW, bh), min(wx1 + GROW, bw)
+        pad = np.zeros((gy1 - gy0, gx1 - gx0), np.uint8)
+        pad[wy0 - gy0:wy1 - gy0, wx0 - gx0:wx1 - gx0] = back
+        sub = ext[gy0:gy1, gx0:gx1]
+        near = cv2.dilate(pad, k).astype(bool) & (sub == 0)
+        sub[near] = m.label
+        back_all[wy0:wy1, wx0:wx1] |= back > 0
     return ext, back_all
 
 
@@ -674,7 +698,9 @@ def track_pair(frame_a: np.ndarray, mask_a: np.ndarray, frame_b: np.ndarray,
     motions = group_motions(gray_a, labels_a, blobs_a, gray_b, mask_b, motions)
     # V in box coordinates (centroids shifted), a little beyond each blob
     local = [replace(m, centroid=(m.centroid[0] - x0, m.centroid[1] - y0)) for m in motions]
-    grown = _grow_labels(labels_a[box], GROW)
+    grown = _grow_labels(labels_a[box], GROW,
+                         [(bl.bbox[0] - x0, bl.bbox[1] - y0) + tuple(bl.bbox[2:])
+                          for bl in blobs_a])
     return TrackedPair(settings, fa, fb, box, motions, grown, blob_field(grown, local), hold_ring)
 
 
