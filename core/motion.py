@@ -434,7 +434,7 @@ def _merged_fill(sub_init: np.ndarray, box: tuple, grown: np.ndarray,
             if not others:
                 continue
             fit = fit_merged(a.gray, a.labels, blob, b.gray, b.mask, b.blobs, [m] + others,
-                             peels=0, split=True)
+                             peels=0, split=True, memo=_memo(a, b, "parts"))
             if fit is not None:
                 motions[k] = replace(m, matched=False)
         else:

@@ -441,7 +441,8 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
     target: frame b prepared for the tracker (:class:`core.track.Target`), if at hand.
     memo: a dict the caller keeps for these two frames: the parts tracked on their own are
     remembered there by their pixels (fits of the same blob with other candidates often leave
-    the same part unexplained).
+    the same part unexplained), and each candidate's residuals over the blob (up to
+    MEMO_BYTES of them).
 
     Returns None when under COVER of the blob's pixels is explained; else (choice, explained,
     field, motions) over the blob's bounding box: choice int (h, w) the index into motions of
@@ -470,11 +471,18 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         # a pixel is explained when some window holding it is (so that the windows straddling
         # two objects do not leave their common edge unexplained); between the motions that
         # explain it, the residual over its 3 x 3 neighbourhood decides
-        moved = _Moved(gray_a, gray_b, mask_b, c, xs, ys)
-        r = _residual_from(moved)
+        key = ("residuals", blob.label, blob.bbox, c.angle, c.centroid, c.translation)
+        got = None if memo is None else memo.get(key)
+        if got is None:
+            moved = _Moved(gray_a, gray_b, mask_b, c, xs, ys)
+            r = _residual_from(moved)
+            got = (np.nan_to_num(_zero_mean_from(moved, sel), nan=np.inf),
+                   np.nan_to_num(local_residual(r, sel, 3), nan=np.inf))
+            if memo is not None:
+                _remember(memo, key, got)
         cands.append(c)
-        zres.append(np.nan_to_num(_zero_mean_from(moved, sel), nan=np.inf))
-        close.append(np.nan_to_num(local_residual(r, sel, 3), nan=np.inf))
+        zres.append(got[0])
+        close.append(got[1])
     for c in candidates:
         if plausible(c):
             add(c)
@@ -523,7 +531,7 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
         key = hashlib.blake2b(np.packbits(own_part).tobytes()
                               + repr((blob.bbox, pb.bbox, reach)).encode(),
                               digest_size=16).digest()
-        m = None if memo is None else memo.get(key)
+        m = None if memo is None else memo.get(("part", key))
         if m is None:
             plabels = np.zeros(labels_a.shape, np.int32)
             plabels[y0:y0 + bh, x0:x0 + bw] = np.where(own_part, pb.label, 0)
@@ -531,7 +539,7 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
                             reach=None if reach is None else {pb.label: reach},
                             target=target)[0]
             if memo is not None:
-                memo[key] = m
+                memo[("part", key)] = m
         if not plausible(m):
             break
         add(m)
@@ -571,6 +579,23 @@ def fit_merged(gray_a: np.ndarray, labels_a: np.ndarray, blob: Blob, gray_b: np.
             field[on, 0] = mx - xs[on]
             field[on, 1] = my - ys[on]
     return choice, ok, field, used
+
+
+#: at most this many bytes of candidate residuals are remembered per pair of frames
+#: (``fit_merged(..., memo=)``), the oldest dropped first
+MEMO_BYTES = 48 << 20
+
+
+def _remember(memo: dict, key: tuple, arrays: Tuple[np.ndarray, ...]) -> None:
+    """Keep ``arrays`` under ``key``, within MEMO_BYTES of arrays in ``memo`` (the oldest
+    entries holding arrays dropped first)."""
+    memo[key] = arrays
+    used = memo.get("bytes", 0) + sum(a.nbytes for a in arrays)
+    for old in [k for k in memo if isinstance(memo[k], tuple) and k != key]:
+        if used <= MEMO_BYTES:
+            break
+        used -= sum(a.nbytes for a in memo.pop(old))
+    memo["bytes"] = used
 
 
 def _largest_part(left: np.ndarray, least: float) -> Optional[np.ndarray]:
