@@ -401,7 +401,7 @@ def mask_box(mask: np.ndarray) -> Optional[Tuple[slice, slice]]:
 def _timed(vel: np.ndarray, dmap: np.ndarray, box: Tuple[slice, slice]) -> np.ndarray:
     """Velocities (H, W, 2, zero outside ``box``) times their pose intervals ``dmap`` (the
     box's): the displacements to the target poses."""
-    out = np.zeros_like(vel)
+    out = np.zeros(vel.shape, vel.dtype)   # calloc'd: only the box's pages are touched
     out[box] = vel[box] * dmap[..., None]
     return out
 

@@ -262,9 +262,19 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
     diff = _difference(frame, plate, frame_display, plate_display)
     raw, grown = _hysteresis(diff, float(threshold), noise, frame, plate, frame_display,
                              plate_display)
+    out = np.zeros(diff.shape, bool)
+    # the rest on the bounding box of what passed, grown by the rim's reach: nothing else
+    # can join the mask
+    x, y, w, h = cv2.boundingRect(raw)
+    if w == 0:
+        return out
+    H, W = diff.shape
+    r = RIM_STEPS + 3
+    box = (slice(max(y - r, 0), min(y + h + r, H)), slice(max(x - r, 0), min(x + w + r, W)))
+    raw, grown, diff = raw[box], grown[box], diff[box]
     m = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
     thin = _thin_parts(raw, m, frame, plate, float(threshold), int(min_area), frame_display,
-                       plate_display)
+                       plate_display, origin=(box[0].start, box[1].start))
     if thin is not None:
         m |= thin
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _KERNEL)
@@ -272,15 +282,16 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         keep = stats[:, cv2.CC_STAT_AREA] >= int(min_area)
         keep[0] = False
-        m = keep[labels].astype(np.uint8)
+        m = keep[labels].view(np.uint8)
     if m.any():
         rim = diff > np.float32(RIM_FRACTION * float(threshold))
         if grown.any():
             # the rim of a region that grew is taken in down to the level it grew over
-            near = cv2.dilate(grown.astype(np.uint8), _KERNEL, iterations=RIM_STEPS) > 0
+            near = cv2.dilate(grown.view(np.uint8), _KERNEL, iterations=RIM_STEPS) > 0
             rim |= near & (diff > np.float32(grow_level(threshold, noise)))
         m = _grow_rim(_fill_holes(m), rim)
-    return m.astype(bool)
+    out[box] = m.view(bool)
+    return out
 
 
 #: a part the speck-removing open takes away (thinner than 3 px: a wire, a stick, a leg) is kept
@@ -296,7 +307,8 @@ THIN_ASPECT = 8.0
 
 def _thin_parts(raw: np.ndarray, opened: np.ndarray, frame: np.ndarray, plate: np.ndarray,
                 threshold: float, min_area: int, frame_display: Optional[np.ndarray] = None,
-                plate_display: Optional[np.ndarray] = None) -> Optional[np.ndarray]:
+                plate_display: Optional[np.ndarray] = None,
+                origin: Tuple[int, int] = (0, 0)) -> Optional[np.ndarray]:
     """uint8 mask of the pixels of ``raw`` (the thresholded difference) that the open
     (``opened``) removed and whose colour differs by more than ``threshold`` from the plate at
     every shift by up to THIN_SHIFT px each way (the least :func:`colour_distance` over the
@@ -304,14 +316,21 @@ def _thin_parts(raw: np.ndarray, opened: np.ndarray, frame: np.ndarray, plate: n
     with the bits of ``opened`` smaller than ``min_area`` it touches): the thin parts of an
     object, not speckle nor a tangle. Not within THIN_SHIFT px of the frame's edge (what a shift
     brings in there cannot be tested). None when there is none. Isolated pixels are left to the
-    area filter that follows."""
+    area filter that follows. raw, opened (and the result) may be a box of the frame whose
+    top left corner is at ``origin`` (row, column) and that holds every pixel of ``raw``;
+    frame, plate and their displays are the whole frame's."""
     removed = raw & (1 - opened)
     r = THIN_SHIFT
-    h, w = raw.shape
-    removed[:r], removed[h - r:], removed[:, :r], removed[:, w - r:] = 0, 0, 0, 0
+    y0, x0 = (int(v) for v in origin)
+    h, w = np.shape(frame)[:2]
+    bh, bw = raw.shape
+    # not within r of the frame's edge
+    removed[:max(r - y0, 0)], removed[max(h - r - y0, 0):] = 0, 0
+    removed[:, :max(r - x0, 0)], removed[:, max(w - r - x0, 0):] = 0, 0
     if not removed.any():
         return None
     ys, xs = np.nonzero(removed)
+    ys, xs = ys + y0, xs + x0
     if frame_display is not None and plate_display is not None:
         fa, pa = np.asarray(frame_display, np.float32), np.asarray(plate_display, np.float32)
     elif np.asarray(frame).ndim == 2 or np.asarray(plate).ndim == 2:
@@ -328,8 +347,8 @@ def _thin_parts(raw: np.ndarray, opened: np.ndarray, frame: np.ndarray, plate: n
     ok = least > np.float32(threshold)
     if not ok.any():
         return None
-    out = np.zeros((h, w), np.uint8)
-    out[ys[ok], xs[ok]] = 1
+    out = np.zeros((bh, bw), np.uint8)
+    out[ys[ok] - y0, xs[ok] - x0] = 1
     # each piece with the bits of the open's result too small to be kept on their own (the
     # thicker stretches of a wire, the knots of a tangle), not with a region big enough
     part = out.copy()
@@ -340,6 +359,7 @@ def _thin_parts(raw: np.ndarray, opened: np.ndarray, frame: np.ndarray, plate: n
     n, labels = cv2.connectedComponents(part, connectivity=8, ltype=cv2.CV_32S)
     ys, xs = np.nonzero(part)
     lab = labels[ys, xs]
+    ys, xs = ys + y0, xs + x0       # the frame's coordinates
     area = np.bincount(lab, minlength=n).astype(np.float64)
     area[0] = 1.0
     mx = np.bincount(lab, xs, n) / area
