@@ -271,27 +271,40 @@ def moving_mask(frame: np.ndarray, plate: np.ndarray, threshold: float = 0.078,
     H, W = diff.shape
     r = RIM_STEPS + 3
     box = (slice(max(y - r, 0), min(y + h + r, H)), slice(max(x - r, 0), min(x + w + r, W)))
-    raw, grown, diff = raw[box], grown[box], diff[box]
+    out[box] = _clean(raw[box], grown[box], diff[box], frame, plate, float(threshold),
+                      int(min_area), noise, frame_display, plate_display,
+                      (box[0].start, box[1].start))
+    return out
+
+
+def _clean(raw: np.ndarray, grown: np.ndarray, diff: np.ndarray, frame: np.ndarray,
+           plate: np.ndarray, threshold: float, min_area: int, noise: Optional[float],
+           frame_display: Optional[np.ndarray], plate_display: Optional[np.ndarray],
+           origin: Tuple[int, int]) -> np.ndarray:
+    """:func:`moving_mask` after the hysteresis, on a box of the frame (top left corner at
+    ``origin``, (row, column)) that holds every pixel of ``raw`` (:func:`_hysteresis`'s mask;
+    ``grown``: its grown pixels) RIM_STEPS + 3 px inside it: specks removed, thin parts kept,
+    holes filled, the rim taken in. raw, grown, diff: the box's; frame, plate, displays: the
+    whole frame's. bool, the box's shape."""
     m = cv2.morphologyEx(raw, cv2.MORPH_OPEN, _KERNEL)
-    thin = _thin_parts(raw, m, frame, plate, float(threshold), int(min_area), frame_display,
-                       plate_display, origin=(box[0].start, box[1].start))
+    thin = _thin_parts(raw, m, frame, plate, threshold, min_area, frame_display,
+                       plate_display, origin=origin)
     if thin is not None:
         m |= thin
     m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _KERNEL)
     if min_area > 1 and m.any():
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
-        keep = stats[:, cv2.CC_STAT_AREA] >= int(min_area)
+        keep = stats[:, cv2.CC_STAT_AREA] >= min_area
         keep[0] = False
         m = keep[labels].view(np.uint8)
     if m.any():
-        rim = diff > np.float32(RIM_FRACTION * float(threshold))
+        rim = diff > np.float32(RIM_FRACTION * threshold)
         if grown.any():
             # the rim of a region that grew is taken in down to the level it grew over
             near = cv2.dilate(grown.view(np.uint8), _KERNEL, iterations=RIM_STEPS) > 0
             rim |= near & (diff > np.float32(grow_level(threshold, noise)))
         m = _grow_rim(_fill_holes(m), rim)
-    out[box] = m.view(bool)
-    return out
+    return m.view(bool)
 
 
 #: a part the speck-removing open takes away (thinner than 3 px: a wire, a stick, a leg) is kept

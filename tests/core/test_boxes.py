@@ -88,6 +88,21 @@ def test_masks_in_boxes_equal_the_whole_frame_rules(sigma, seed, monkeypatch):
     with monkeypatch.context() as mp:
         mp.setattr(boxes, "MAX_BOXES", 1)              # too many clusters: one box round them all
         assert np.array_equal(moving_mask(frame, plate, thr, noise=sigma), whole)
+    # the scene inside a larger static frame: what follows the hysteresis is worked out on
+    # the bounding box of what passed it; the same over the whole frame
+    pad = 30
+    bplate = np.pad(plate, ((pad, pad), (pad, pad), (0, 0)), mode="reflect")
+    big = bplate.copy()
+    big[pad:-pad, pad:-pad] = frame
+    fast = moving_mask(big, bplate, thr, noise=sigma)
+    with monkeypatch.context() as mp:
+        mp.setattr(seg, "cluster_boxes", _whole_frame)
+        diff = seg._difference(big, bplate)
+        raw, grown = seg._hysteresis(diff, thr, sigma, big, bplate)
+        assert cv2.boundingRect(raw)[2] + 2 * (seg.RIM_STEPS + 3) < big.shape[1]   # not all of it
+        ref = seg._clean(raw, grown, diff, big, bplate, thr, 64, sigma, None, None, (0, 0))
+    assert ref.sum() > 1000
+    assert np.array_equal(fast, ref)
 
 
 def test_shadows_in_boxes_equal_the_whole_frame_rules(monkeypatch):
