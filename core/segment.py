@@ -186,31 +186,36 @@ def noise_sigma(pairs: Sequence[Tuple[np.ndarray, np.ndarray]],
     the last estimate and, when the plate is given, those farther from it than
     max(THRESHOLD_FLOOR, 3 sigma) in either frame (a moving object); truncating a Gaussian
     there changes its MAD by under 1 %. Channels pooled in quadrature, the pairs by their
-    median. 0 without pairs. step: pixels subsampled every this many both ways (1: the
-    pairs come subsampled)."""
+    median; the rounds stop early when one keeps the same pixels as the last (the estimate
+    would not change). 0 without pairs. step: pixels subsampled every this many both ways (1:
+    the pairs come subsampled)."""
     s = max(1, int(step))
     var = []
     for a, b in pairs:
         a = np.asarray(a, np.float32)[::s, ::s, :3]
         b = np.asarray(b, np.float32)[::s, ::s, :3]
-        e = (a - b).reshape(-1, 3)
+        # channels as rows (each channel's median over contiguous values)
+        e = np.ascontiguousarray((a - b).reshape(-1, 3).T)
         far = None
         if plate_display is not None:
             p = np.asarray(plate_display, np.float32)[::s, ::s, :3]
             far = np.maximum(colour_distance(a, p), colour_distance(b, p)).ravel()
-        keep = np.ones(e.shape[0], bool) if far is None else far <= THRESHOLD_CEIL
+        keep = np.ones(e.shape[1], bool) if far is None else far <= THRESHOLD_CEIL
         sig = None
         for _ in range(NOISE_ROUNDS):
-            ek = e[keep]
-            if ek.shape[0] < 64:
+            ek = e[:, keep]
+            if ek.shape[1] < 64:
                 sig = None
                 break
-            med = np.median(ek, axis=0)
-            sig = 1.4826 * np.median(np.abs(ek - med), axis=0)  # of the difference, per channel
-            keep = (np.abs(e - med) <= 5.0 * np.maximum(sig, 1e-6)).all(axis=1)
+            med = np.median(ek, axis=1)[:, None]
+            sig = 1.4826 * np.median(np.abs(ek - med), axis=1)  # of the difference, per channel
+            new = (np.abs(e - med) <= 5.0 * np.maximum(sig, 1e-6)[:, None]).all(axis=0)
             if far is not None:
                 frame_sigma = float(np.sqrt(np.mean(sig ** 2) / 2.0))
-                keep &= far <= max(THRESHOLD_FLOOR, 3.0 * frame_sigma)
+                new &= far <= max(THRESHOLD_FLOOR, 3.0 * frame_sigma)
+            if np.array_equal(new, keep):
+                break           # the same pixels again: the same estimate
+            keep = new
         if sig is not None:
             var.append(float(np.mean((sig / math.sqrt(2.0)) ** 2)))
     return float(math.sqrt(np.median(var))) if var else 0.0

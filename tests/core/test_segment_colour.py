@@ -58,6 +58,50 @@ def test_noise_estimate_is_the_noise_even_with_a_moving_object(sigma):
     assert est == pytest.approx(sigma, rel=0.1)
 
 
+def _noise_every_round(pairs, plate_display=None, step=2):
+    """noise_sigma's rounds written out plainly, every one of NOISE_ROUNDS taken."""
+    from core import segment as seg
+    var = []
+    for a, b in pairs:
+        a, b = a[::step, ::step, :3], b[::step, ::step, :3]
+        e = (a - b).reshape(-1, 3)
+        far = None
+        if plate_display is not None:
+            p = plate_display[::step, ::step, :3]
+            far = np.maximum(colour_distance(a, p), colour_distance(b, p)).ravel()
+        keep = np.ones(e.shape[0], bool) if far is None else far <= seg.THRESHOLD_CEIL
+        sig = None
+        for _ in range(seg.NOISE_ROUNDS):
+            ek = e[keep]
+            if ek.shape[0] < 64:
+                sig = None
+                break
+            med = np.median(ek, axis=0)
+            sig = 1.4826 * np.median(np.abs(ek - med), axis=0)
+            keep = (np.abs(e - med) <= 5.0 * np.maximum(sig, 1e-6)).all(axis=1)
+            if far is not None:
+                keep &= far <= max(seg.THRESHOLD_FLOOR, 3.0 * float(np.sqrt(np.mean(sig ** 2) / 2)))
+        if sig is not None:
+            var.append(float(np.mean((sig / math.sqrt(2.0)) ** 2)))
+    return float(math.sqrt(np.median(var))) if var else 0.0
+
+
+@pytest.mark.parametrize("sigma", [0.002, 0.01, 0.03])
+def test_noise_estimate_rounds_that_stop_early_give_every_round_s_answer(sigma):
+    bg = _backdrop(4)
+    pairs = []
+    for k in range(3):
+        obj = np.zeros((H, W), bool)
+        obj[20 + 10 * k:80, 30:70 + 20 * k] = True
+        second = np.where(obj[..., None], _hue_object(bg, 0.2), bg)
+        pairs.append((display_rgb(_noisy(bg, sigma, 10 + k)),
+                      display_rgb(_noisy(second, sigma, 20 + k))))
+    plate = display_rgb(srgb_to_linear(bg))
+    for pd in (None, plate):
+        for step in (1, 2):
+            assert noise_sigma(pairs, pd, step) == _noise_every_round(pairs, pd, step)
+
+
 def test_threshold_follows_the_noise_within_its_bounds():
     assert auto_threshold(0.0) == pytest.approx(0.078)
     assert auto_threshold(0.03) == pytest.approx(3.5 * 0.03)
