@@ -25,10 +25,23 @@ from .files import write_bytes_atomic
 
 #: the layout and meaning of the cached motion: raised whenever the estimator would cache
 #: different motion for the same frames and settings, so that older caches re-estimate
-CACHE_VERSION = 11
+CACHE_VERSION = 12
 MANIFEST = "locus-cache.json"
+#: ``FrameMotion.revealed`` is stored this many pixels around the mask (the plate fill's
+#: feather and a shadow's soft edge lie within it)
+REVEALED_RING = 3
 #: name of the motion cache folder inside an output folder when no cache folder is given
 DEFAULT_FOLDER = ".locus-cache"
+
+
+def revealed_region(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: ``mask`` grown by REVEALED_RING pixels (square), where
+    ``FrameMotion.revealed`` is kept."""
+    m = np.asarray(mask, bool)
+    if not m.any():
+        return m.copy()
+    side = 2 * REVEALED_RING + 1
+    return cv2.dilate(m.astype(np.uint8), np.ones((side, side), np.uint8)) > 0
 
 
 def default_cache_dir(output: "str | os.PathLike[str]") -> Path:
@@ -77,6 +90,12 @@ class FrameMotion:
     #: (:meth:`MotionCache.load` sets it from the neighbours' entries of the same shot, see
     #: :meth:`MotionCache.load_mask`); None: not offered. ``neighbour_masks`` comes first.
     neighbour_source: Optional[Callable[[], tuple]] = None
+    #: (H, W) float32 in [0, 1]: how far the static image behind the smear may be the clean
+    #: plate at each pixel (``core.confidence.revealed``): 0 where frame i's colour is held in
+    #: its neighbour frames within the noise (nothing left that pixel: its static image is the
+    #: frame), 1 where it changes or is not known. Kept on the mask and REVEALED_RING pixels
+    #: around it (1 beyond), stored to 1/255; None if not worked out.
+    revealed: Optional[np.ndarray] = None
 
     def neighbours(self) -> Optional[tuple]:
         """(moving mask of index-1, of index+1) as far as known (``neighbour_masks``, else
@@ -132,8 +151,12 @@ class FrameMotion:
                              cv2.resize(m.astype(np.uint8), (w, h),
                                         interpolation=cv2.INTER_NEAREST) > 0
                              for m in inner())
+        rev = None
+        if self.revealed is not None:
+            rev = cv2.resize(np.asarray(self.revealed, np.float32), (w, h),
+                             interpolation=cv2.INTER_NEAREST)
         return FrameMotion(mask, fld(self.forward), fld(self.backward), beyond, nbm,
-                           self.cadence, cam, conf, shadow, src)
+                           self.cadence, cam, conf, shadow, src, rev)
 
 
 def _atomic_save_npz(path: Path, **arrays) -> None:
@@ -250,6 +273,10 @@ class MotionCache:
             arrays["confidence"] = np.rint(np.clip(conf, 0.0, 1.0) * 255.0).astype(np.uint8)
         if motion.shadow is not None:   # at the mask's pixels, bit-packed
             arrays["shadow"] = np.packbits(np.asarray(motion.shadow, bool).ravel()[flat])
+        if motion.revealed is not None:   # on the mask and the ring around it
+            ring = revealed_region(mask).ravel()
+            rev = np.asarray(motion.revealed, np.float32).ravel()[ring]
+            arrays["revealed"] = np.rint(np.clip(rev, 0.0, 1.0) * 255.0).astype(np.uint8)
         _atomic_save_npz(self._path(index), **arrays)
         self.stats["saves"] += 1
 
@@ -288,6 +315,12 @@ class MotionCache:
                     shadow = np.zeros(h * w, bool)
                     shadow[flat] = np.unpackbits(z["shadow"], count=int(flat.sum())).astype(bool)
                     shadow = shadow.reshape(h, w)
+                rev = None
+                if "revealed" in z.files:
+                    ring = revealed_region(flat.reshape(h, w)).ravel()
+                    rev = np.ones(h * w, np.float32)
+                    rev[ring] = z["revealed"].astype(np.float32) / np.float32(255.0)
+                    rev = rev.reshape(h, w)
         except FileNotFoundError:
             raise LocusError(f"frame index {index} is not in the motion cache {self.root}; run analyze first") from None
         except (OSError, ValueError, KeyError) as exc:
@@ -298,7 +331,7 @@ class MotionCache:
                            beyond or None, nbm if any(m is not None for m in nbm) else None, cad,
                            cam, conf, shadow,
                            lambda: (self.load_mask(index - 1, shot, (h, w)),
-                                    self.load_mask(index + 1, shot, (h, w))))
+                                    self.load_mask(index + 1, shot, (h, w))), rev)
 
     def load_mask(self, index: int, shot: Optional[int] = None,
                   shape: Optional[Tuple[int, int]] = None) -> Optional[np.ndarray]:

@@ -30,7 +30,8 @@ from .settings import RenderSettings
 from .shadow import shadow_layers
 from .smear import Exposure, smear
 
-__all__ = ["premultiply", "unpremultiply", "match_channels", "build_fill", "ForegroundMask",
+__all__ = ["premultiply", "unpremultiply", "match_channels", "build_fill", "held_fill",
+           "ForegroundMask",
            "foreground_mask", "smear_frame", "resize_to", "render_inputs",
            "Neighbour"]
 
@@ -84,6 +85,19 @@ def build_fill(frame: np.ndarray, plate: Optional[np.ndarray], mask: np.ndarray,
     out = np.array(outside, dtype=np.float32, copy=True)
     np.copyto(out, inside, where=np.asarray(mask, bool)[..., None])
     return out
+
+
+def held_fill(frame: np.ndarray, fill: np.ndarray, revealed: np.ndarray) -> np.ndarray:
+    """``fill`` brought back to ``frame`` where the neighbour frames hold the frame's colour:
+    ``frame + revealed (fill - frame)`` (``FrameMotion.revealed``, 0 where nothing left the
+    pixel over the exposure, so no plate shows through an object that stays). ``fill`` is
+    edited in place where ``revealed`` < 1 and returned."""
+    r = np.asarray(revealed, np.float32)
+    sel = r < 1.0
+    if sel.any():
+        f, w = np.asarray(frame, np.float32)[sel], r[sel][:, None]
+        fill[sel] = f + w * (fill[sel] - f)
+    return fill
 
 
 class ForegroundMask:
@@ -190,6 +204,8 @@ def smear_frame(frame: np.ndarray, motion: FrameMotion, plate: Optional[np.ndarr
         fill = np.array(build_fill(frame, plate, mask, rnd.fill), np.float32, copy=True)
         fill[under] = match_channels(np.asarray(plate, np.float32), frame.shape[2])[under]
         fill[..., :3] *= att[..., None]
+    if motion.revealed is not None and fill is not frame:
+        fill = held_fill(frame, fill, motion.revealed)
     pfill = premultiply(fill)
     if blur_camera:   # the static image behind the smear as the moving camera records it
         pfill = camera_blur(pfill, cam, rnd.shutter_frames, rnd.interp, window)

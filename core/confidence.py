@@ -46,14 +46,14 @@ blob's median vector length plus RADIUS_PX) is not trusted either, whatever the 
 
 from __future__ import annotations
 
-from typing import Optional, Tuple
+from typing import Optional, Sequence, Tuple
 
 import cv2
 import numpy as np
 
 __all__ = ["match_confidence", "consistency_confidence", "off_frame_confidence", "mirror_lost",
            "frame_confidence", "radius_confidence", "limit_field", "limited_fields",
-           "MATCH_TRUSTED"]
+           "MATCH_TRUSTED", "revealed"]
 
 #: a match within this many segmentation thresholds is trusted fully (0 at twice as many)
 MATCH_TRUSTED = 1.0
@@ -392,3 +392,66 @@ def limited_fields(display: np.ndarray, mask: np.ndarray, labels: np.ndarray,
             out[win] = limit_field(fld, c, lab)
     conf[win] = np.minimum(blob_confidence(cf, lab), blob_confidence(cb, lab))
     return outs[0], outs[1], conf
+
+
+#: a pixel whose colour stays within this many standard deviations of the footage's noise of
+#: frame i's in its neighbour frames is held (the colour distance of two noisy samples of one
+#: colour exceeds 4 sigma with probability ~3e-5) ...
+HELD_K = 4.0
+#: ... or within this much (display range: 8-bit quantisation, noise-free renders) ...
+HELD_FLOOR = 2.0 / 255.0
+#: ... and changes from HELD_SPAN times that (linear between)
+HELD_SPAN = 2.0
+
+
+def revealed(display: np.ndarray, neighbours: Sequence[Tuple[np.ndarray, Optional[np.ndarray]]],
+             noise: float, where: np.ndarray,
+             plate_display: Optional[np.ndarray] = None) -> np.ndarray:
+    """(H, W) float32 in [0, 1]: how far the clean plate may show behind the smear at each
+    pixel of ``where`` (1 elsewhere). A pixel whose colour the neighbour frames hold
+    (:func:`core.segment.colour_distance` to frame i's at most ``t = max(HELD_K noise,
+    HELD_FLOOR)`` in each) is one nothing left over the exposure: 0 (the static image there is
+    the frame); from HELD_SPAN t on, 1; linear between. ``display``: frame i's
+    :func:`core.segment.display_rgb`; ``neighbours``: (display of frame i-1 or i+1, the
+    homography from frame i's pixels to its pixels or None for a still camera), at least one;
+    noise: standard deviation of the footage's noise (display range). A neighbour pixel the
+    camera brings from outside its frame says nothing (1). ``plate_display``: the clean plate
+    (display-encoded, in frame i's view and exposure): where it agrees with the frame within the
+    same tolerance either may fill, and the plate (a median: less noisy) is kept (1), the
+    frame replacing it as far as they differ beyond that."""
+    from .segment import colour_distance
+    where = np.asarray(where, bool)
+    out = np.ones(where.shape, np.float32)
+    if not where.any() or not neighbours:
+        return out
+    ys, xs = np.nonzero(where)
+    box = (slice(int(ys.min()), int(ys.max()) + 1), slice(int(xs.min()), int(xs.max()) + 1))
+    h, w = where.shape
+    t0 = max(HELD_K * float(noise), HELD_FLOOR)
+    t1 = HELD_SPAN * t0
+    cur = np.ascontiguousarray(np.asarray(display, np.float32)[box][..., :3])
+    worst = np.zeros(cur.shape[:2], np.float32)
+    for other, g in neighbours:
+        other = np.asarray(other, np.float32)[..., :3]
+        if g is None:
+            d = colour_distance(cur, np.ascontiguousarray(other[box]))
+        else:
+            # frame i's pixel x seen in the neighbour at g x (the box's origin shifted in)
+            x0, y0 = box[1].start, box[0].start
+            shift = np.array([[1.0, 0.0, x0], [0.0, 1.0, y0], [0.0, 0.0, 1.0]])
+            m = np.asarray(g, np.float64) @ shift
+            size = (cur.shape[1], cur.shape[0])
+            warped = cv2.warpPerspective(np.ascontiguousarray(other), m, size,
+                                         flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                                         borderMode=cv2.BORDER_CONSTANT, borderValue=(-1, -1, -1))
+            d = colour_distance(cur, warped)
+            d[(warped < 0).any(axis=2)] = np.inf
+        np.maximum(worst, d, out=worst)
+    r = np.clip((worst - np.float32(t0)) / np.float32(t1 - t0), 0.0, 1.0).astype(np.float32)
+    if plate_display is not None:
+        dp = colour_distance(cur, np.ascontiguousarray(
+            np.asarray(plate_display, np.float32)[box][..., :3]))
+        differs = np.clip((dp - np.float32(t0)) / np.float32(t1 - t0), 0.0, 1.0)
+        r = (1.0 - (1.0 - r) * differs).astype(np.float32)
+    out[box] = np.where(where[box], r, np.float32(1.0))
+    return out

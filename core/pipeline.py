@@ -391,6 +391,48 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         return replace(m, mask=m.mask | sh, forward=out[0], backward=out[1], shadow=sh,
                        confidence=conf, neighbour_masks=None)
 
+    def with_revealed(i: int, m: FrameMotion) -> FrameMotion:
+        # where the neighbour frames hold frame i's colour nothing left it over the exposure:
+        # the plate must not show there (core.confidence.revealed). With holds, against every
+        # frame up to the longest hold (or pose interval) of the frame's objects each way, so
+        # that both frames of a hold see the same poses around them (the same picture).
+        if not m.mask.any():
+            return m
+        from .cache import revealed_region
+        from .cadence import MAX_HOLD
+        from .confidence import revealed
+        from .segment import NOISE_K
+        cam = m.camera if m.camera is not None and m.camera.moving else None
+        reach = 1
+        cad = m.cadence
+        if cad is not None:
+            runs = [r for r in (cad.run[1], *cad.objects) if r <= MAX_HOLD]
+            reach = max([1, *runs, *(int(round(v)) for v in cad.intervals)])
+            reach = min(reach, MAX_HOLD)
+        if cam is not None and reach > 1:
+            return m   # the camera is known between consecutive frames only
+        sides = []
+        for j in [i + d for d in range(-reach, reach + 1) if d]:
+            if 0 <= j < len(seq) and shots.same_shot(i, j):
+                g = None if cam is None else (cam.to_next if j > i else cam.to_prev)
+                if cam is not None and g is None:
+                    continue
+                # a frame the analysis does not hold is only read (not segmented nor kept)
+                disp = frame_disp.get(j)
+                if disp is None:
+                    disp = display_rgb(np.ascontiguousarray(seq.read(j)[..., :3]))
+                sides.append((disp, g))
+        if not sides:
+            return m
+        noise = noise_of(i)
+        if noise is None:
+            noise = threshold_of(i) / NOISE_K
+        # the plate as the frame's smear sees it (brought to its exposure)
+        from .colour import srgb_to_linear
+        plate_rgb = match_exposure(plate_of(i)[0], srgb_to_linear(frame_disp[i]), m.mask)
+        return replace(m, revealed=revealed(frame_disp[i], sides, noise,
+                                            revealed_region(m.mask), display_rgb(plate_rgb)))
+
     poses: Dict[int, object] = {}   # with holds: each shot's, on its own frames
 
     def shot_camera(shot, k: int, j: int) -> np.ndarray:
@@ -430,7 +472,7 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         if est.holds:
             pm = replace(pf(i - a), camera=shots.camera(i))
             tm = with_turning(i, trusted(i, pm))   # new fields when limited or turned, else shared
-            cache.save(i, with_shadows(i, tm, own=tm is not pm))
+            cache.save(i, with_revealed(i, with_shadows(i, tm, own=tm is not pm)))
             prog.update("analyze", done, len(todo))
             continue
         _, mask, prep = get(i)
@@ -457,8 +499,8 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
         m_next = get(i + 1)[1] if shots.same_shot(i, i + 1) and mask.any() else None
         beyond = beyond_at_analysis(mask, f, b, m_prev, m_next)  # None off the frame edge
         nbm = (m_prev, m_next) if (m_prev is not None or m_next is not None) else None
-        cache.save(i, with_shadows(i, with_turning(i, trusted(
-            i, FrameMotion(mask, f, b, beyond, nbm, camera=shots.camera(i))))))
+        cache.save(i, with_revealed(i, with_shadows(i, with_turning(i, trusted(
+            i, FrameMotion(mask, f, b, beyond, nbm, camera=shots.camera(i)))))))
         prog.update("analyze", done, len(todo))
     return cache
 
