@@ -521,21 +521,28 @@ def pose_motion(i: int, get: Callable, pair: Callable, finder: HoldFinder) -> Po
     ones = all(sides[n][0][b.label] == i + k and dts.get(b.label, 1.0) == 1.0
                for n, k, dts in (("fwd", 1, plan.dt_fwd), ("bwd", -1, plan.dt_bwd))
                for b in prep.blobs)
-    implausible_sides(fwd, bwd, labels, prep.blobs,
-                      (get(i + 1)[1], get(i - 1)[1]) if ones and fwd is not None
-                      and bwd is not None else None)
 
-    def keeps_own(forward: bool, lab: int, box, sel: np.ndarray, own: np.ndarray,
-                  mirrored: np.ndarray) -> bool:
-        # a started blob keeps its own velocity where it explains its target pose at least as
-        # well as the other side's mirrored one (locked off: velocity x interval = displacement)
+    def judged(forward: bool, lab: int, box, sel: np.ndarray, own: np.ndarray,
+               mirrored: np.ndarray, camera_ok: bool = False) -> Optional[bool]:
+        # whether a blob's own velocity explains its target pose at least as well as the other
+        # side's mirrored one (locked off: velocity x interval = displacement; under a moving
+        # camera only a one-frame interval is, and only with camera_ok); None: unknown
         name = "fwd" if forward else "bwd"
         t = int(sides[name][0][lab])
-        if finder.camera is not None or t < 0:
-            return False
         dt = float(dluts[name][lab])
+        if t < 0 or (finder.camera is not None and not (camera_ok and dt == 1.0)):
+            return None
         a8, b8 = gray8_of(prep), gray8_of(get(t)[2])
         return side_error(a8, b8, box, sel, own * dt) <= side_error(a8, b8, box, sel, mirrored * dt)
+
+    def keeps_own(*args) -> bool:   # a started blob: its own velocity where it explains
+        return judged(*args) is True
+
+    def explains(*args) -> bool:    # a long side the silhouette confirms: unless it does not
+        return judged(*args, camera_ok=True) is not False
+    implausible_sides(fwd, bwd, labels, prep.blobs,
+                      (get(i + 1)[1], get(i - 1)[1]) if ones and fwd is not None
+                      and bwd is not None else None, explains)
     mirror_unexplained(fwd, bwd, labels, keeps_own)
     f = None if fwd is None else fwd.field
     b = None if bwd is None else bwd.field

@@ -126,20 +126,23 @@ def plausible_motions(motions: Sequence[BlobMotion], labels_a: np.ndarray,
 
 
 def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blob],
-                      masks: Optional[Tuple[Optional[np.ndarray], Optional[np.ndarray]]] = None
-                      ) -> None:
+                      masks: Optional[Tuple[Optional[np.ndarray], Optional[np.ndarray]]] = None,
+                      judge=None) -> None:
     """Smooth motion across frame i: a blob whose field towards one neighbour is much longer
     than towards the other (its median vector longer than PLAUSIBLE_FACTOR times the other's
-    plus PLAUSIBLE_PX, the shorter one moving at least MOVING_PX: a still side is a hold or a
-    stop, not a wrong match) is taken as unexplained on the longer side, so that
+    plus PLAUSIBLE_PX; with the shorter one still, under MOVING_PX, only where the
+    neighbours' masks are given and the silhouette does not show the long move: a stop or a hold
+    shows it, a wrong match does not) is taken as unexplained on the longer side, so that
     :func:`core.motion.mirror_unexplained` gives it the other side's motion mirrored (constant
     velocity) instead of a match to something else far away. forward / backward:
     core.motion.PairMotion of frame i (or None); labels, blobs: frame i's
     (:func:`core.segment.find_blobs`). masks: (next frame's, previous frame's) moving masks,
     optional: a longer side that the blob's silhouette supports (its :func:`blob_radius` into
     that neighbour reaches it: a pendulum speeding up through the bottom of its swing, a ball
-    dropped) is a real change of speed and is kept. Edits their ``unexplained`` lists in
-    place."""
+    dropped) is a real change of speed and is kept, where it also explains that neighbour at
+    least as well as the other side mirrored (``judge(forward, label, box, sel, long, mirrored)
+    -> bool``, :data:`core.motion.Judge`, when given: a stray match that the silhouette of
+    something else happens to support does not). Edits their ``unexplained`` lists in place."""
     if forward is None or backward is None:
         return
     for blob in blobs:
@@ -149,12 +152,19 @@ def implausible_sides(forward, backward, labels: np.ndarray, blobs: Sequence[Blo
             continue
         f, b = (float(np.median(np.hypot(*np.moveaxis(pm.field[y:y + h, x:x + w][sel], -1, 0))))
                 for pm in (forward, backward))
-        for pm, long_, short, m_side in ((forward, f, b, masks[0] if masks else None),
-                                         (backward, b, f, masks[1] if masks else None)):
-            if (short >= MOVING_PX and long_ > PLAUSIBLE_FACTOR * short + PLAUSIBLE_PX
+        for pm, other, long_, short, m_side in (
+                (forward, backward, f, b, masks[0] if masks else None),
+                (backward, forward, b, f, masks[1] if masks else None)):
+            if (long_ > PLAUSIBLE_FACTOR * short + PLAUSIBLE_PX
+                    and (short >= MOVING_PX or m_side is not None)
                     and (blob.label not in pm.unexplained or blob.label in pm.started)):
+                # a still side (a stop, a hold) is believed only where the silhouette shows
+                # the long move
                 if m_side is not None and long_ <= _silhouette_reach(labels, blob, m_side):
-                    continue            # the silhouette went that far: a real change of speed
+                    box = (slice(y, y + h), slice(x, x + w))
+                    if judge is None or judge(pm is forward, blob.label, box, sel,
+                                              pm.field[box][sel], -other.field[box][sel]):
+                        continue        # the silhouette went that far: a real change of speed
                 if blob.label in pm.started:
                     pm.started.remove(blob.label)
                 else:

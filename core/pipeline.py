@@ -409,14 +409,13 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             runs = [r for r in (cad.run[1], *cad.objects) if r <= MAX_HOLD]
             reach = max([1, *runs, *(int(round(v)) for v in cad.intervals)])
             reach = min(reach, MAX_HOLD)
-        if cam is not None and reach > 1:
-            return m   # the camera is known between consecutive frames only
         sides = []
         for j in [i + d for d in range(-reach, reach + 1) if d]:
             if 0 <= j < len(seq) and shots.same_shot(i, j):
-                g = None if cam is None else (cam.to_next if j > i else cam.to_prev)
-                if cam is not None and g is None:
-                    continue
+                g = None
+                if cam is not None:   # frame i's pixels to frame j's, through the canvas
+                    gi, gj = shots.track.to_canvas(i), shots.track.to_canvas(j)
+                    g = np.linalg.inv(gj) @ gi
                 # a frame the analysis does not hold is only read (not segmented nor kept)
                 disp = frame_disp.get(j)
                 if disp is None:
@@ -484,14 +483,14 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                                                     unexplained=list(pm.unexplained),
                                                     started=list(pm.started))
                     for pm in (fwd, bwd))
-        implausible_sides(fwd, bwd, prep.labels, prep.blobs,
-                          (get(i + 1)[1], get(i - 1)[1]) if fwd is not None and bwd is not None
-                          else None)
 
         def keeps_own(forward: bool, lab: int, box, sel, own, mirrored) -> bool:
-            # a started blob keeps its own field where it explains its neighbour as well
+            # a blob keeps its own field where it explains its neighbour as well
             a8, b8 = gray8_of(prep), gray8_of(get(i + 1 if forward else i - 1)[2])
             return side_error(a8, b8, box, sel, own) <= side_error(a8, b8, box, sel, mirrored)
+        implausible_sides(fwd, bwd, prep.labels, prep.blobs,
+                          (get(i + 1)[1], get(i - 1)[1]) if fwd is not None and bwd is not None
+                          else None, keeps_own)
         mirror_unexplained(fwd, bwd, prep.labels, keeps_own)
         f, b = fld(fwd), fld(bwd)
         # the neighbours' masks are in the window already (their pairs were estimated)

@@ -187,3 +187,51 @@ def test_a_real_speed_up_the_silhouette_confirms_is_kept(tmp_path):
     m = cache.load(1)
     assert np.median(m.forward[m.mask], axis=0) == pytest.approx([34.0, 0.0], abs=1.5)
     assert np.median(m.backward[m.mask], axis=0) == pytest.approx([-6.0, 0.0], abs=1.5)
+
+
+def test_a_long_match_beside_a_still_side_needs_its_silhouette():
+    """A 4 x 46 px strip moving 1 px a frame forward, 'matched' 170 px away backward (on the
+    bikes_pan clip, a strip at a bollard's edge): where the previous frame's mask has nothing
+    there the long side is not believed (it is mirrored from the still one); a stop (40 px
+    backward, the silhouette the previous frame shows there) keeps it; without the masks
+    nothing is judged."""
+    from core.coherence import implausible_sides
+    from core.motion import PairMotion
+    h, w = 120, 400
+    mask = np.zeros((h, w), bool)
+    mask[40:86, 20:24] = True
+    labels, blobs = find_blobs(mask)
+
+    def sides(back: float):
+        f = np.zeros((h, w, 2), np.float32)
+        b = np.zeros((h, w, 2), np.float32)
+        f[mask] = (-1.0, 0.0)
+        b[mask] = (back, 0.0)
+        return PairMotion(f), PairMotion(b)
+
+    nothing = np.zeros((h, w), bool)
+    fwd, bwd = sides(170.0)
+    implausible_sides(fwd, bwd, labels, blobs, (mask, nothing))
+    assert bwd.unexplained == [blobs[0].label] and fwd.unexplained == []
+    stop = np.zeros((h, w), bool)
+    stop[40:86, 60:64] = True                   # where it came from, 40 px to the right
+    fwd, bwd = sides(40.0)
+    implausible_sides(fwd, bwd, labels, blobs, (mask, stop))
+    assert bwd.unexplained == []
+    fwd, bwd = sides(40.0)
+    implausible_sides(fwd, bwd, labels, blobs, (mask, nothing))
+    assert bwd.unexplained == [blobs[0].label]
+    # the silhouette supports it, but the long side explains the previous frame worse than the
+    # still side mirrored (the judge says so): not believed either
+    seen = []
+
+    def judge(forward, label, box, sel, long_, mirrored):
+        seen.append((forward, label, float(np.median(long_[:, 0])), float(np.median(mirrored[:, 0]))))
+        return False
+    fwd, bwd = sides(40.0)
+    implausible_sides(fwd, bwd, labels, blobs, (mask, stop), judge)
+    assert bwd.unexplained == [blobs[0].label]
+    assert seen == [(False, blobs[0].label, 40.0, 1.0)]
+    fwd, bwd = sides(170.0)
+    implausible_sides(fwd, bwd, labels, blobs, None)
+    assert bwd.unexplained == []
