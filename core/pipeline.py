@@ -409,6 +409,10 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             runs = [r for r in (cad.run[1], *cad.objects) if r <= MAX_HOLD]
             reach = max([1, *runs, *(int(round(v)) for v in cad.intervals)])
             reach = min(reach, MAX_HOLD)
+        # both sides: at a shot's first or last frame the smear mirrors the one side it has,
+        # which says nothing of the other
+        if not all(0 <= i + d < len(seq) and shots.same_shot(i, i + d) for d in (-1, 1)):
+            return m
         sides = []
         for j in [i + d for d in range(-reach, reach + 1) if d]:
             if 0 <= j < len(seq) and shots.same_shot(i, j):
@@ -421,8 +425,6 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
                 if disp is None:
                     disp = display_rgb(np.ascontiguousarray(seq.read(j)[..., :3]))
                 sides.append((disp, g))
-        if not sides:
-            return m
         noise = noise_of(i)
         if noise is None:
             noise = threshold_of(i) / NOISE_K
