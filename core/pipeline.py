@@ -409,9 +409,14 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             runs = [r for r in (cad.run[1], *cad.objects) if r <= MAX_HOLD]
             reach = max([1, *runs, *(int(round(v)) for v in cad.intervals)])
             reach = min(reach, MAX_HOLD)
-        # both sides: at a shot's first or last frame the smear mirrors the one side it has,
-        # which says nothing of the other
-        if not all(0 <= i + d < len(seq) and shots.same_shot(i, i + d) for d in (-1, 1)):
+        # both sides: at a shot's first or last pose the smear mirrors the one side it has,
+        # which says nothing of the other (with holds, every frame of that pose alike)
+        lo, hi = i, i
+        if cad is not None:
+            first = shots.track.shot_of(i).start
+            lo, hi = first + cad.run[0], first + cad.run[0] + cad.run[1] - 1
+        if not (0 <= lo - 1 and hi + 1 < len(seq) and shots.same_shot(i, lo - 1)
+                and shots.same_shot(i, hi + 1)):
             return m
         sides = []
         for j in [i + d for d in range(-reach, reach + 1) if d]:
