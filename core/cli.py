@@ -612,10 +612,10 @@ class _Heap:
     faults doubled that system time. After each analysed or rendered frame the memory freed in
     the heap goes back to the system (``malloc_trim``). At frames of MMAP_MIN_PIXELS or more
     glibc also maps every allocation of MMAP_THRESHOLD bytes or more on its own, so a freed
-    frame-sized array goes back at once: the peak is lower (3840x2160, 6 frames: 4017 MB with
-    the trim alone, 3728 MB with both) for the page faults of every new array (there 75 s of
-    system time on 6 frames, so smaller frames do without it: 1920x1080, 8 frames, peak 943
-    instead of 840 MB, 2.0 instead of 9.6 s of system time)."""
+    frame-sized array goes back at once: the peak is lower (3840x2160, 6 frames: 3923 MiB with
+    the trim alone, 3641 MiB with both) for the page faults of every new array (there 75 s of
+    system time on 6 frames, so smaller frames do without it: 1920x1080, 8 frames, peak 921
+    instead of 820 MiB, 2.0 instead of 9.6 s of system time)."""
 
     def __init__(self) -> None:
         self.libc = None
