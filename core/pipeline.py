@@ -435,9 +435,12 @@ def analyze(seq: FrameSequence, est: EstimateSettings, cache_dir: PathLike,
             noise = threshold_of(i) / NOISE_K
         # the plate as the frame's smear sees it (brought to its exposure)
         from .colour import srgb_to_linear
-        plate_rgb = match_exposure(plate_of(i)[0], srgb_to_linear(frame_disp[i]), m.mask)
+        plate_rgb, plate_disp = plate_of(i)
+        matched = match_exposure(plate_rgb, srgb_to_linear(frame_disp[i]), m.mask)
+        if matched is not plate_rgb:   # another exposure: encoded again (else plate_of's)
+            plate_disp = display_rgb(matched)
         return replace(m, revealed=revealed(frame_disp[i], sides, noise,
-                                            revealed_region(m.mask), display_rgb(plate_rgb)))
+                                            revealed_region(m.mask), plate_disp))
 
     poses: Dict[int, object] = {}   # with holds: each shot's, on its own frames
 
